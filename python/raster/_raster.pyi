@@ -1,0 +1,261 @@
+"""Type stubs for the compiled core, ``raster._raster``."""
+
+from os import PathLike
+from typing import Literal, Optional, Sequence, Union
+
+import numpy as np
+import numpy.typing as npt
+
+Colour = Union[float, Sequence[float]]
+Vec3 = Sequence[float]
+StrPath = Union[str, "PathLike[str]"]
+
+class ObjError(ValueError):
+    """A malformed OBJ file, or one with nothing to draw; names the file and line."""
+
+class Material:
+    """Reflectances for SPEC.md's lighting; ``ka`` defaults to ``kd``."""
+
+    def __init__(
+        self,
+        kd: Colour = 0.8,
+        ka: Optional[Colour] = None,
+        ks: Colour = 0.25,
+        ke: Colour = 0.0,
+        shininess: float = 32.0,
+        name: str = "material",
+    ) -> None: ...
+    @property
+    def ka(self) -> tuple[float, float, float]: ...
+    @property
+    def kd(self) -> tuple[float, float, float]: ...
+    @property
+    def ks(self) -> tuple[float, float, float]: ...
+    @property
+    def ke(self) -> tuple[float, float, float]: ...
+    @property
+    def shininess(self) -> float: ...
+    @property
+    def name(self) -> str: ...
+
+class DirectionalLight:
+    """A light infinitely far away, travelling along ``direction``."""
+
+    def __init__(
+        self,
+        direction: Vec3,
+        diffuse: Colour = 1.0,
+        specular: Optional[Colour] = None,
+        ambient: Colour = 0.0,
+    ) -> None: ...
+    @property
+    def direction(self) -> tuple[float, float, float]: ...
+    @property
+    def diffuse(self) -> tuple[float, float, float]: ...
+    @property
+    def specular(self) -> tuple[float, float, float]: ...
+    @property
+    def ambient(self) -> tuple[float, float, float]: ...
+
+class PointLight:
+    """A point light, attenuated by ``1 / (c + l d + q d^2)``, zero beyond ``range``."""
+
+    def __init__(
+        self,
+        position: Vec3,
+        diffuse: Colour = 1.0,
+        specular: Optional[Colour] = None,
+        ambient: Colour = 0.0,
+        attenuation: tuple[float, float, float] = (1.0, 0.0, 0.0),
+        range: Optional[float] = None,
+    ) -> None: ...
+    @property
+    def position(self) -> tuple[float, float, float]: ...
+    @property
+    def attenuation(self) -> tuple[float, float, float]: ...
+    @property
+    def range(self) -> Optional[float]: ...
+    @property
+    def diffuse(self) -> tuple[float, float, float]: ...
+    @property
+    def specular(self) -> tuple[float, float, float]: ...
+    @property
+    def ambient(self) -> tuple[float, float, float]: ...
+
+class SpotLight:
+    """Direct3D's spot light: full cone angles ``inner <= outer`` in degrees, ``falloff`` power."""
+
+    def __init__(
+        self,
+        position: Vec3,
+        direction: Vec3,
+        inner: float = 30.0,
+        outer: float = 45.0,
+        falloff: float = 1.0,
+        diffuse: Colour = 1.0,
+        specular: Optional[Colour] = None,
+        ambient: Colour = 0.0,
+        attenuation: tuple[float, float, float] = (1.0, 0.0, 0.0),
+        range: Optional[float] = None,
+    ) -> None: ...
+    @property
+    def position(self) -> tuple[float, float, float]: ...
+    @property
+    def direction(self) -> tuple[float, float, float]: ...
+    @property
+    def inner(self) -> float: ...
+    @property
+    def outer(self) -> float: ...
+    @property
+    def falloff(self) -> float: ...
+    @property
+    def attenuation(self) -> tuple[float, float, float]: ...
+    @property
+    def range(self) -> Optional[float]: ...
+    @property
+    def diffuse(self) -> tuple[float, float, float]: ...
+    @property
+    def specular(self) -> tuple[float, float, float]: ...
+    @property
+    def ambient(self) -> tuple[float, float, float]: ...
+
+class Mesh:
+    """A triangle mesh; normals are averaged (angle-weighted, over shared positions) if not given."""
+
+    def __init__(
+        self,
+        positions: npt.ArrayLike,
+        indices: npt.ArrayLike,
+        normals: Optional[npt.ArrayLike] = None,
+        crease_angle: Optional[float] = None,
+    ) -> None: ...
+    @staticmethod
+    def from_obj(path: StrPath, crease_angle: Optional[float] = None, allow_outside_paths: bool = False) -> Mesh: ...
+    @staticmethod
+    def uv_sphere(radius: float = 1.0, segments: int = 64, rings: int = 32) -> Mesh: ...
+    @staticmethod
+    def torus(major: float = 1.0, minor: float = 0.3, major_segments: int = 64, minor_segments: int = 32) -> Mesh: ...
+    @staticmethod
+    def cube(size: float = 1.0) -> Mesh: ...
+    @staticmethod
+    def plane(size: float = 1.0, divisions: int = 1) -> Mesh: ...
+    @property
+    def positions(self) -> npt.NDArray[np.float32]: ...
+    @property
+    def indices(self) -> npt.NDArray[np.uint32]: ...
+    @property
+    def normals(self) -> Optional[npt.NDArray[np.float32]]: ...
+    @property
+    def vertex_normals(self) -> npt.NDArray[np.float32]: ...
+    @property
+    def material_ids(self) -> npt.NDArray[np.uint32]: ...
+    @property
+    def materials(self) -> list[Material]: ...
+    @property
+    def crease_angle(self) -> Optional[float]: ...
+    @property
+    def num_vertices(self) -> int: ...
+    @property
+    def num_triangles(self) -> int: ...
+    def bounds(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]: ...
+    def bounding_sphere(self) -> tuple[tuple[float, float, float], float]: ...
+
+class Camera:
+    """A look-at camera, perspective (``fov`` degrees, vertical) or orthographic (``height``)."""
+
+    def __init__(
+        self,
+        eye: Vec3 = (0.0, 0.0, 5.0),
+        target: Vec3 = (0.0, 0.0, 0.0),
+        up: Vec3 = (0.0, 1.0, 0.0),
+        fov: float = 45.0,
+        near: float = 0.1,
+        far: float = 100.0,
+        orthographic: bool = False,
+        height: float = 2.0,
+    ) -> None: ...
+    @staticmethod
+    def perspective(
+        eye: Vec3, target: Vec3 = (0.0, 0.0, 0.0), up: Vec3 = (0.0, 1.0, 0.0), fov: float = 45.0, near: float = 0.1, far: float = 100.0
+    ) -> Camera: ...
+    @staticmethod
+    def orthographic(
+        eye: Vec3, target: Vec3 = (0.0, 0.0, 0.0), up: Vec3 = (0.0, 1.0, 0.0), height: float = 2.0, near: float = 0.0, far: float = 100.0
+    ) -> Camera: ...
+    @staticmethod
+    def fit(
+        target: Union[Mesh, Scene],
+        direction: Optional[Vec3] = None,
+        fov: float = 45.0,
+        orthographic: bool = False,
+        aspect: float = 1.0,
+        margin: float = 1.05,
+    ) -> Camera: ...
+    def look_at(self, eye: Vec3, target: Vec3 = (0.0, 0.0, 0.0), up: Optional[Vec3] = None) -> Camera: ...
+    @property
+    def eye(self) -> tuple[float, float, float]: ...
+    @property
+    def target(self) -> tuple[float, float, float]: ...
+    @property
+    def up(self) -> tuple[float, float, float]: ...
+    @property
+    def near(self) -> float: ...
+    @property
+    def far(self) -> float: ...
+    @property
+    def is_orthographic(self) -> bool: ...
+    @property
+    def fov(self) -> Optional[float]: ...
+    @property
+    def height(self) -> Optional[float]: ...
+    def view_matrix(self) -> npt.NDArray[np.float64]: ...
+    def projection_matrix(self, aspect: float = 1.0) -> npt.NDArray[np.float64]: ...
+
+Light = Union[DirectionalLight, PointLight, SpotLight]
+
+class Scene:
+    """Meshes with materials, lights, a global ambient light and a background colour."""
+
+    def __init__(self, lights: Sequence[Light] = ..., ambient: Colour = 0.2, background: Colour = 0.0) -> None: ...
+    def add(self, mesh: Mesh, material: Optional[Material] = None) -> None: ...
+    def add_light(self, light: Light) -> None: ...
+    @property
+    def meshes(self) -> list[tuple[Mesh, Optional[Material]]]: ...
+    @property
+    def lights(self) -> list[Light]: ...
+    @property
+    def ambient(self) -> tuple[float, float, float]: ...
+    @property
+    def background(self) -> tuple[float, float, float]: ...
+    def render(
+        self,
+        camera: Camera,
+        width: int,
+        height: int,
+        shading: Literal["flat", "gouraud", "phong"] = "phong",
+        specular: Literal["blinn", "phong"] = "blinn",
+        local_viewer: Optional[bool] = None,
+        two_sided: bool = False,
+        cull_back_faces: bool = False,
+        threads: Optional[int] = None,
+        linear: bool = False,
+        depth: bool = False,
+    ) -> Frame: ...
+
+class Frame:
+    """A rendered image; ``np.asarray(frame)`` is ``frame.rgb``."""
+
+    @property
+    def rgb(self) -> npt.NDArray[np.uint8]: ...
+    @property
+    def linear(self) -> Optional[npt.NDArray[np.float32]]: ...
+    @property
+    def depth(self) -> Optional[npt.NDArray[np.float32]]: ...
+    @property
+    def width(self) -> int: ...
+    @property
+    def height(self) -> int: ...
+    def __array__(self, dtype: object = None, copy: Optional[bool] = None) -> npt.NDArray[np.uint8]: ...
+    def save(self, path: StrPath) -> None: ...
+
+def write_png(path: StrPath, rgb: npt.NDArray[np.uint8]) -> None: ...

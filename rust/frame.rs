@@ -1,0 +1,81 @@
+//! The rendered frame, and its output as PNG. Files are written atomically:
+//! into a temporary file beside the target, then renamed over it, so a
+//! failed or interrupted write never leaves a partial PNG.
+
+use crate::error::{Error, Result};
+use image::codecs::png::PngEncoder;
+use image::{ExtendedColorType, ImageEncoder};
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+/// An image with row 0 at the top.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    pub width: u32,
+    pub height: u32,
+    /// 8-bit RGB, `round(clamp(c, 0, 1) * 255)`, row-major, 3 bytes a pixel.
+    pub rgb: Vec<u8>,
+    /// Unclamped linear RGB, where asked for.
+    pub linear: Option<Vec<f32>>,
+    /// View-space distance along the camera axis, `inf` where empty, where asked for.
+    pub depth: Option<Vec<f32>>,
+}
+
+impl Frame {
+    pub fn save_png(&self, path: &Path) -> Result<()> {
+        write_png(path, self.width, self.height, &self.rgb)
+    }
+}
+
+/// Write an 8-bit RGB image as PNG, atomically.
+pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<()> {
+    if rgb.len() != 3 * width as usize * height as usize {
+        return Err(Error::Invalid(format!("{} bytes is not a {width}x{height} RGB image", rgb.len())));
+    }
+    let io = |e: &dyn std::fmt::Display| Error::Io { path: path.to_path_buf(), message: e.to_string() };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(io(&"the folder does not exist"));
+    }
+    let name = path.file_name().ok_or_else(|| io(&"not a file name"))?.to_string_lossy();
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let written = (|| -> std::io::Result<()> {
+        let mut out = BufWriter::new(File::create(&tmp)?);
+        PngEncoder::new(&mut out)
+            .write_image(rgb, width, height, ExtendedColorType::Rgb8)
+            .map_err(std::io::Error::other)?;
+        out.flush()?;
+        out.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(io(&e));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn png_round_trips_and_failures_leave_nothing() {
+        let dir = std::env::temp_dir().join(format!("raster-frame-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("a.png");
+        let rgb: Vec<u8> = (0..2 * 3 * 3).map(|i| i as u8 * 10).collect();
+        write_png(&path, 3, 2, &rgb).unwrap();
+        let back = image::open(&path).unwrap().to_rgb8();
+        assert_eq!(back.as_raw(), &rgb);
+        assert!(write_png(&dir.join("missing/b.png"), 3, 2, &rgb).is_err());
+        assert!(write_png(&dir.join("c.png"), 3, 3, &rgb).is_err());
+        let left: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(left, vec![std::ffi::OsString::from("a.png")]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,32 @@
+//! raster: a CPU scanline triangle rasteriser with flat, Gouraud and Phong
+//! shading. The equations are SPEC.md's; each module cites the section it
+//! implements. This crate knows nothing of Python: `python.rs`, behind the
+//! `python` feature, is the only file that does.
+
+pub mod camera;
+pub mod clip;
+pub mod error;
+pub mod frame;
+pub mod light;
+pub mod lighting;
+pub mod mesh;
+pub mod normals;
+pub mod obj;
+pub mod polygon;
+pub mod raster;
+pub mod render;
+pub mod shade;
+pub mod shapes;
+pub mod vertex;
+
+#[cfg(feature = "python")]
+mod python;
+
+pub use camera::{Camera, Projection};
+pub use error::{Error, Result};
+pub use frame::Frame;
+pub use light::{Attenuation, Light, LightColours, LightKind, Material};
+pub use lighting::{shade_point, Lights, SpecularModel, Viewer};
+pub use mesh::Mesh;
+pub use render::{render, RenderSettings, Scene, SceneItem};
+pub use shade::ShadingMode;

@@ -1,0 +1,147 @@
+//! Triangle meshes: positions, triangles, vertex normals, and the materials
+//! each triangle uses. Built from arrays (validated here) or from OBJ files
+//! (`obj.rs`) and procedural shapes (`shapes.rs`).
+
+use crate::light::Material;
+use crate::normals::{crease_split, usable, vertex_normals};
+use glam::Vec3;
+
+/// The largest coordinate magnitude accepted, so that squared lengths and
+/// cross products stay finite in f32 (1e18^2 = 1e36 < f32::MAX).
+pub const MAX_COORDINATE: f32 = 1e18;
+
+#[derive(Clone, Debug)]
+pub struct Mesh {
+    pub positions: Vec<Vec3>,
+    pub indices: Vec<[u32; 3]>,
+    /// The normals the caller or file gave, unit length or ZERO where unusable.
+    pub given_normals: Option<Vec<Vec3>>,
+    /// The normals shading uses: the given ones, else averaged (normals.rs).
+    /// `Vec3::ZERO` marks a vertex that falls back to its face normal.
+    pub normals: Vec<Vec3>,
+    /// The crease angle the averaged normals were split at, if any.
+    pub crease_angle: Option<f32>,
+    /// One index into `materials` per triangle.
+    pub material_ids: Vec<u32>,
+    /// The mesh's own materials (from its MTL); empty means 'scene default'.
+    pub materials: Vec<Material>,
+}
+
+/// Why an array mesh is invalid; the caller adds the file name where there is one.
+pub fn validate(positions: &[Vec3], indices: &[[u32; 3]], normals: Option<&[Vec3]>) -> Result<(), String> {
+    if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite()) {
+        return Err(format!("vertex {i} has a non-finite coordinate {:?}", p.to_array()));
+    }
+    if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| p.abs().max_element() > MAX_COORDINATE) {
+        return Err(format!("vertex {i} has a coordinate beyond +-{MAX_COORDINATE:e}: {:?}", p.to_array()));
+    }
+    let n = positions.len();
+    if let Some((f, t)) = indices.iter().enumerate().find(|(_, t)| t.iter().any(|&v| v as usize >= n)) {
+        return Err(format!("face {f} refers to vertex {} but there are only {n} vertices", t.iter().max().unwrap()));
+    }
+    if let Some(normals) = normals {
+        if normals.len() != n {
+            return Err(format!("{} normals given for {n} vertices", normals.len()));
+        }
+    }
+    if indices.is_empty() {
+        return Err("the mesh has no triangles to draw".into());
+    }
+    Ok(())
+}
+
+impl Mesh {
+    /// A mesh from arrays, validated: finite positions, indices in range, at
+    /// least one triangle, one normal per vertex if normals are given.
+    /// Without normals, they are averaged, split at `crease_angle` degrees if given.
+    pub fn new(positions: Vec<Vec3>, indices: Vec<[u32; 3]>, normals: Option<Vec<Vec3>>, crease_angle: Option<f32>) -> Result<Mesh, String> {
+        validate(&positions, &indices, normals.as_deref())?;
+        if let Some(a) = crease_angle {
+            if !(a.is_finite() && (0.0..=180.0).contains(&a)) {
+                return Err(format!("crease angle must be in [0, 180] degrees, got {a}"));
+            }
+        }
+        let n_tris = indices.len();
+        let (positions, indices, given, normals, crease) = match (normals, crease_angle) {
+            (Some(given), _) => {
+                let given: Vec<Vec3> = given.into_iter().map(usable).collect();
+                (positions, indices, Some(given.clone()), given, None)
+            }
+            (None, Some(a)) => {
+                let (p, t, n) = crease_split(&positions, &indices, a);
+                (p, t, None, n, Some(a))
+            }
+            (None, None) => {
+                let n = vertex_normals(&positions, &indices);
+                (positions, indices, None, n, None)
+            }
+        };
+        Ok(Mesh {
+            positions,
+            indices,
+            given_normals: given,
+            normals,
+            crease_angle: crease,
+            material_ids: vec![0; n_tris],
+            materials: Vec::new(),
+        })
+    }
+
+    /// Attach materials and per-triangle material ids (validated).
+    pub fn with_materials(mut self, materials: Vec<Material>, material_ids: Vec<u32>) -> Result<Mesh, String> {
+        if material_ids.len() != self.indices.len() {
+            return Err(format!("{} material ids for {} triangles", material_ids.len(), self.indices.len()));
+        }
+        if let Some((f, m)) = material_ids.iter().enumerate().find(|(_, &m)| m as usize >= materials.len().max(1)) {
+            return Err(format!("face {f} uses material {m} but there are only {} materials", materials.len()));
+        }
+        self.materials = materials;
+        self.material_ids = material_ids;
+        Ok(self)
+    }
+
+    /// Axis-aligned bounds (min, max) of the vertices that triangles use.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        let mut lo = Vec3::splat(f32::INFINITY);
+        let mut hi = Vec3::splat(f32::NEG_INFINITY);
+        for t in &self.indices {
+            for &v in t {
+                let p = self.positions[v as usize];
+                lo = lo.min(p);
+                hi = hi.max(p);
+            }
+        }
+        (lo, hi)
+    }
+
+    /// A sphere around the used vertices: the bounds' centre and the largest
+    /// distance from it.
+    pub fn bounding_sphere(&self) -> (Vec3, f32) {
+        let (lo, hi) = self.bounds();
+        let c = (lo + hi) * 0.5;
+        let r = self
+            .indices
+            .iter()
+            .flatten()
+            .map(|&v| (self.positions[v as usize] - c).length())
+            .fold(0.0f32, f32::max);
+        (c, r)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn invalid_arrays_name_the_vertex_or_face() {
+        let p = vec![Vec3::ZERO, Vec3::X, Vec3::new(0.0, f32::NAN, 0.0)];
+        assert!(Mesh::new(p, vec![[0, 1, 2]], None, None).unwrap_err().contains("vertex 2"));
+        let p = vec![Vec3::ZERO, Vec3::X, Vec3::Y];
+        assert!(Mesh::new(p.clone(), vec![[0, 1, 3]], None, None).unwrap_err().contains("face 0"));
+        assert!(Mesh::new(p.clone(), vec![], None, None).unwrap_err().contains("no triangles"));
+        let big = vec![Vec3::ZERO, Vec3::X, Vec3::splat(1e30)];
+        assert!(Mesh::new(big, vec![[0, 1, 2]], None, None).is_err());
+        assert!(Mesh::new(p, vec![[0, 1, 2]], Some(vec![Vec3::Z; 2]), None).is_err());
+    }
+}

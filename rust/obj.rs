@@ -1,0 +1,289 @@
+//! Loading OBJ (+MTL) files with tobj. The file is checked first, line by
+//! line, so that errors name the line, vertex and face; tobj then parses it
+//! (inside catch_unwind: a parser panic must not escape), and polygons are
+//! triangulated here (polygon.rs), so concave faces are not fanned.
+
+use crate::error::{Error, Result};
+use crate::light::Material;
+use crate::mesh::{Mesh, MAX_COORDINATE};
+use crate::normals::face_normal;
+use crate::polygon::triangulate;
+use glam::Vec3;
+use std::cell::RefCell;
+use std::io::Cursor;
+use std::path::{Component, Path, PathBuf};
+
+#[derive(Clone, Debug, Default)]
+pub struct ObjOptions {
+    /// Split averaged normals at this angle (degrees); ignored where the file has normals.
+    pub crease_angle: Option<f32>,
+    /// Open `mtllib` files outside the OBJ's own folder (off by default, so a
+    /// service that renders uploaded files does not read arbitrary paths).
+    pub allow_outside_paths: bool,
+}
+
+/// A loaded mesh and the warnings met on the way (a missing or malformed MTL).
+#[derive(Debug)]
+pub struct Loaded {
+    pub mesh: Mesh,
+    pub warnings: Vec<String>,
+}
+
+fn obj_error(path: &Path, message: impl Into<String>) -> Error {
+    Error::Obj { path: path.to_path_buf(), message: message.into() }
+}
+
+/// Read a text file as OBJ/MTL text: UTF-8 (a byte-order mark is dropped),
+/// CRLF and CR-only line endings made LF.
+fn read_text(path: &Path) -> Result<String> {
+    let bytes = std::fs::read(path).map_err(|e| match e.kind() {
+        std::io::ErrorKind::NotFound => Error::NotFound(path.to_path_buf()),
+        _ => Error::Io { path: path.to_path_buf(), message: e.to_string() },
+    })?;
+    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(&bytes);
+    let line_of = |at: usize| 1 + bytes[..at].iter().filter(|&&b| b == b'\n').count();
+    let text = std::str::from_utf8(bytes)
+        .map_err(|e| obj_error(path, format!("line {}: not UTF-8 text (invalid byte at offset {})", line_of(e.valid_up_to()), e.valid_up_to())))?;
+    if let Some(at) = text.find('\0') {
+        return Err(obj_error(path, format!("line {}: binary data (a NUL byte), not a text file", line_of(at))));
+    }
+    Ok(text.replace("\r\n", "\n").replace('\r', "\n"))
+}
+
+/// Check every `v` and `f` line: coordinates numeric, finite and in range;
+/// faces with at least three vertices whose indices (1-based, or negative
+/// and relative) name existing vertices. Returns the number of vertices.
+fn check_lines(path: &Path, text: &str) -> Result<usize> {
+    let mut vertices = 0usize;
+    let mut faces = 0usize;
+    let mut forward: Option<(usize, usize, i64)> = None; // (line, face, index) of the largest positive index
+    for (no, line) in text.lines().enumerate() {
+        let no = no + 1;
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("v") => {
+                vertices += 1;
+                let coords: Vec<&str> = words.take(3).collect();
+                if coords.len() < 3 {
+                    return Err(obj_error(path, format!("line {no}: vertex {vertices} has {} coordinates, needs 3", coords.len())));
+                }
+                for c in coords {
+                    let v: f32 = c.parse().map_err(|_| obj_error(path, format!("line {no}: vertex {vertices} has a non-numeric coordinate '{c}'")))?;
+                    if !v.is_finite() {
+                        return Err(obj_error(path, format!("line {no}: vertex {vertices} has a non-finite coordinate '{c}'")));
+                    }
+                    if v.abs() > MAX_COORDINATE {
+                        return Err(obj_error(path, format!("line {no}: vertex {vertices} has a coordinate {c} beyond +-{MAX_COORDINATE:e}")));
+                    }
+                }
+            }
+            Some("f") => {
+                faces += 1;
+                let refs: Vec<&str> = words.collect();
+                if refs.len() < 3 {
+                    return Err(obj_error(path, format!("line {no}: face {faces} has {} vertices, needs at least 3", refs.len())));
+                }
+                for r in refs {
+                    let first = r.split('/').next().unwrap_or("");
+                    let i: i64 = first.parse().map_err(|_| obj_error(path, format!("line {no}: face {faces} has a malformed vertex reference '{r}'")))?;
+                    let bad = |why: &str| obj_error(path, format!("line {no}: face {faces} refers to vertex {i}: {why}"));
+                    if i == 0 {
+                        return Err(bad("OBJ indices start at 1"));
+                    }
+                    if i < 0 && (-i) as usize > vertices {
+                        return Err(bad(&format!("only {vertices} vertices precede it")));
+                    }
+                    if i > 0 && forward.is_none_or(|(_, _, m)| i > m) {
+                        forward = Some((no, faces, i));
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    if let Some((no, face, i)) = forward {
+        if i as usize > vertices {
+            return Err(obj_error(path, format!("line {no}: face {face} refers to vertex {i} but the file has {vertices} vertices")));
+        }
+    }
+    Ok(vertices)
+}
+
+/// Whether `p` lies inside the folder `dir` (both resolved lexically).
+fn inside_folder(dir: &Path, p: &Path) -> bool {
+    !p.is_absolute() && p.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
+        || std::fs::canonicalize(dir.join(p))
+            .ok()
+            .zip(std::fs::canonicalize(dir).ok())
+            .is_some_and(|(f, d)| f.starts_with(d))
+}
+
+/// MTL colours and glossiness to a Material; SPEC.md's colours are used as
+/// given. Missing values: Kd 0.8, Ka = Kd, Ks 0, Ke 0, Ns 32.
+fn material_from_mtl(m: &tobj::Material) -> std::result::Result<Material, String> {
+    let d = Material::default();
+    let kd = m.diffuse.map_or(d.kd, Vec3::from);
+    Material::new(
+        &m.name,
+        m.ambient.map_or(kd, Vec3::from),
+        kd,
+        m.specular.map_or(Vec3::ZERO, Vec3::from),
+        m.emissive.map_or(Vec3::ZERO, Vec3::from),
+        m.shininess.unwrap_or(d.shininess),
+    )
+}
+
+/// Load an OBJ file and the materials of its MTL.
+pub fn load_obj(path: &Path, options: &ObjOptions) -> Result<Loaded> {
+    let text = read_text(path)?;
+    check_lines(path, &text)?;
+    let dir = path.parent().map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+    let warnings = RefCell::new(Vec::new());
+    let load_mtl = |mtl: &Path| -> tobj::MTLLoadResult {
+        let warn = |why: String| warnings.borrow_mut().push(format!("{}: {why}; using the default material", path.display()));
+        if !options.allow_outside_paths && !inside_folder(&dir, mtl) {
+            warn(format!("mtllib '{}' lies outside the OBJ's folder and was not opened (allow outside paths to open it)", mtl.display()));
+            return Err(tobj::LoadError::OpenFileFailed);
+        }
+        let full = dir.join(mtl);
+        let text = match read_text(&full) {
+            Ok(t) => t,
+            Err(e) => {
+                warn(format!("cannot read material library: {e}"));
+                return Err(tobj::LoadError::OpenFileFailed);
+            }
+        };
+        tobj::load_mtl_buf(&mut Cursor::new(text.as_bytes())).inspect_err(|e| warn(format!("malformed material library {}: {e}", full.display())))
+    };
+    let opts = tobj::LoadOptions { triangulate: false, single_index: true, ignore_points: true, ignore_lines: true, ..Default::default() };
+    let parsed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| tobj::load_obj_buf(&mut Cursor::new(text.as_bytes()), &opts, load_mtl)));
+    let (models, materials) = match parsed {
+        Ok(Ok(r)) => r,
+        Ok(Err(e)) => return Err(obj_error(path, format!("malformed OBJ: {e}"))),
+        Err(_) => return Err(obj_error(path, "malformed OBJ: the parser failed on it")),
+    };
+    let mut warnings = warnings.into_inner();
+    let mut mats: Vec<Material> = Vec::new();
+    if let Ok(list) = materials {
+        for m in &list {
+            mats.push(material_from_mtl(m).unwrap_or_else(|e| {
+                warnings.push(format!("{}: material '{}': {e}; using the default material for it", path.display(), m.name));
+                Material::default()
+            }));
+        }
+    }
+    let mesh = build_mesh(path, &models, mats, options)?;
+    Ok(Loaded { mesh, warnings })
+}
+
+/// Merge tobj's models into one mesh, triangulating polygons and keeping a
+/// material id per triangle (a default material slot for faces with none).
+fn build_mesh(path: &Path, models: &[tobj::Model], mut materials: Vec<Material>, options: &ObjOptions) -> Result<Mesh> {
+    let all_have_normals = models.iter().all(|m| m.mesh.normals.len() == m.mesh.positions.len());
+    let (mut positions, mut normals, mut indices, mut ids) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut needs_default = false;
+    let n_materials = materials.len();
+    let mut poly = Vec::new();
+    let mut tris = Vec::new();
+    for model in models {
+        let m = &model.mesh;
+        let base = positions.len() as u32;
+        positions.extend(m.positions.chunks_exact(3).map(|p| Vec3::new(p[0], p[1], p[2])));
+        if all_have_normals {
+            normals.extend(m.normals.chunks_exact(3).map(|n| Vec3::new(n[0], n[1], n[2])));
+        }
+        let id = match m.material_id {
+            Some(i) if i < n_materials => i as u32,
+            _ => {
+                needs_default = true;
+                n_materials as u32
+            }
+        };
+        let mut at = 0usize;
+        let arities: Box<dyn Iterator<Item = usize>> =
+            if m.face_arities.is_empty() { Box::new(std::iter::repeat_n(3, m.indices.len() / 3)) } else { Box::new(m.face_arities.iter().map(|&a| a as usize)) };
+        for arity in arities {
+            let face = &m.indices[at..at + arity];
+            at += arity;
+            poly.clear();
+            poly.extend(face.iter().map(|&i| positions[(base + i) as usize]));
+            tris.clear();
+            triangulate(&poly, &mut tris);
+            for t in &tris {
+                indices.push(t.map(|k| base + face[k]));
+                ids.push(id);
+            }
+        }
+    }
+    if indices.is_empty() {
+        return Err(obj_error(path, "no triangles to draw (the file has no faces)"));
+    }
+    if indices.iter().all(|t| face_normal(positions[t[0] as usize], positions[t[1] as usize], positions[t[2] as usize]).is_none()) {
+        return Err(obj_error(path, format!("no triangles to draw: all {} triangles have zero area", indices.len())));
+    }
+    if needs_default {
+        materials.push(Material::default());
+    }
+    let given = all_have_normals.then_some(normals);
+    let mesh = Mesh::new(positions, indices, given, options.crease_angle).map_err(|e| obj_error(path, e))?;
+    mesh.with_materials(materials, ids).map_err(|e| obj_error(path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(name: &str, text: &[u8]) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("raster-obj-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    fn err(name: &str, text: &[u8]) -> String {
+        load_obj(&write(name, text), &ObjOptions::default()).unwrap_err().to_string()
+    }
+
+    const TRI: &str = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
+
+    #[test]
+    fn errors_name_the_line_and_the_problem() {
+        assert!(err("zero.obj", format!("{TRI}f 1 2 0\n").as_bytes()).contains("line 4: face 1 refers to vertex 0"));
+        assert!(err("oob.obj", format!("{TRI}f 1 2 9\n").as_bytes()).contains("refers to vertex 9 but the file has 3"));
+        assert!(err("two.obj", format!("{TRI}f 1 2\n").as_bytes()).contains("face 1 has 2 vertices"));
+        assert!(err("nan.obj", b"v 0 0 nan\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").contains("line 1: vertex 1 has a non-finite"));
+        assert!(err("word.obj", b"v 0 x 0\n").contains("non-numeric coordinate 'x'"));
+        assert!(err("big.obj", b"v 0 1e30 0\n").contains("beyond"));
+        assert!(err("empty.obj", b"").contains("no triangles"));
+        assert!(err("flat.obj", b"v 0 0 0\nv 1 1 1\nv 2 2 2\nf 1 2 3\n").contains("zero area"));
+        assert!(err("bin.obj", b"v 0 0 0\n\xff\xfe\x00garbage").contains("line 2: not UTF-8"));
+        assert!(matches!(load_obj(Path::new("/nonexistent/x.obj"), &ObjOptions::default()), Err(Error::NotFound(_))));
+    }
+
+    #[test]
+    fn valid_variants_load() {
+        let neg = load_obj(&write("neg.obj", format!("\u{feff}{TRI}f -3 -2 -1").as_bytes()), &ObjOptions::default()).unwrap();
+        assert_eq!(neg.mesh.indices, vec![[0, 1, 2]]);
+        let cr = load_obj(&write("cr.obj", TRI.replace('\n', "\r").as_bytes().iter().chain(b"f 1 2 3\r").copied().collect::<Vec<u8>>().as_slice()), &ObjOptions::default()).unwrap();
+        assert_eq!(cr.mesh.indices.len(), 1);
+        let quad = load_obj(&write("quad.obj", b"v 0 0 0\r\nv 1 0 0\r\nv 1 1 0\r\nv 0 1 0\r\nf 1 2 3 4\r\n"), &ObjOptions::default()).unwrap();
+        assert_eq!(quad.mesh.indices.len(), 2);
+        assert!(quad.mesh.materials.len() == 1 && quad.warnings.is_empty());
+    }
+
+    #[test]
+    fn missing_or_outside_mtl_warns_and_renders_with_the_default() {
+        let l = load_obj(&write("m.obj", format!("mtllib nothere.mtl\n{TRI}usemtl x\nf 1 2 3\n").as_bytes()), &ObjOptions::default()).unwrap();
+        assert_eq!(l.warnings.len(), 1, "{:?}", l.warnings);
+        assert!(l.warnings[0].contains("nothere.mtl"));
+        let l = load_obj(&write("o.obj", format!("mtllib ../../etc/passwd\n{TRI}f 1 2 3\n").as_bytes()), &ObjOptions::default()).unwrap();
+        assert!(l.warnings[0].contains("outside the OBJ's folder"), "{:?}", l.warnings);
+        write("good.mtl", b"newmtl red\nKd 1 0 0\nKs 0.5 0.5 0.5\nNs 50\n");
+        let l = load_obj(&write("g.obj", format!("mtllib good.mtl\n{TRI}usemtl red\nf 1 2 3\n").as_bytes()), &ObjOptions::default()).unwrap();
+        assert!(l.warnings.is_empty(), "{:?}", l.warnings);
+        assert_eq!(l.mesh.materials[0].kd, Vec3::new(1.0, 0.0, 0.0));
+        assert_eq!(l.mesh.materials[0].ka, Vec3::new(1.0, 0.0, 0.0));
+        assert_eq!(l.mesh.materials[0].shininess, 50.0);
+    }
+}

@@ -1,0 +1,844 @@
+//! The Python bindings (`raster._raster`): conversions between Python values
+//! and the core's types, errors to exceptions, and the render call with the
+//! GIL released. No rendering logic lives here.
+
+use crate::camera::{Camera, Projection, DEFAULT_VIEW_DIRECTION};
+use crate::error::Error;
+use crate::frame::write_png;
+use crate::light::{Attenuation, Light, LightColours, LightKind, Material};
+use crate::lighting::SpecularModel;
+use crate::mesh::Mesh;
+use crate::obj::{load_obj, ObjOptions};
+use crate::render::{render, RenderSettings, Scene, SceneItem};
+use crate::shade::ShadingMode;
+use crate::shapes;
+use glam::{DVec3, Vec3};
+use numpy::ndarray::{Array2, Array3};
+use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray2, PyReadonlyArray3, PyArrayMethods, PyUntypedArrayMethods};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyTypeError, PyUserWarning, PyValueError};
+use pyo3::prelude::*;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+create_exception!(raster, ObjError, PyValueError, "A malformed OBJ file, or one with nothing to draw.");
+
+fn to_py(e: Error) -> PyErr {
+    let msg = e.to_string();
+    match e {
+        Error::NotFound(_) => PyFileNotFoundError::new_err(msg),
+        Error::Obj { .. } => ObjError::new_err(msg),
+        Error::Io { .. } => PyOSError::new_err(msg),
+        Error::Invalid(_) => PyValueError::new_err(msg),
+        Error::Cancelled => PyRuntimeError::new_err(msg),
+    }
+}
+
+fn invalid(msg: String) -> PyErr {
+    PyValueError::new_err(msg)
+}
+
+/// A colour: one number (grey) or three.
+#[derive(FromPyObject)]
+enum ColourArg {
+    Grey(f32),
+    Rgb([f32; 3]),
+}
+
+impl From<ColourArg> for Vec3 {
+    fn from(c: ColourArg) -> Vec3 {
+        match c {
+            ColourArg::Grey(g) => Vec3::splat(g),
+            ColourArg::Rgb(c) => Vec3::from(c),
+        }
+    }
+}
+
+fn v3(v: Vec3) -> (f32, f32, f32) {
+    (v.x, v.y, v.z)
+}
+
+fn d3(v: DVec3) -> (f64, f64, f64) {
+    (v.x, v.y, v.z)
+}
+
+/// `numpy.asarray(obj)` checked to be an (N, 3) array of a numeric dtype,
+/// made contiguous in `dtype`.
+fn rows3<'py>(obj: &Bound<'py, PyAny>, what: &str, kinds: &str, dtype: &str) -> PyResult<Bound<'py, PyAny>> {
+    let np = obj.py().import("numpy")?;
+    let arr = np.call_method1("asarray", (obj,))?;
+    let dt = arr.getattr("dtype")?;
+    let kind: String = dt.getattr("kind")?.extract()?;
+    if !kinds.contains(kind.as_str()) {
+        return Err(PyTypeError::new_err(format!("{what} must be an array of {}, got dtype {}", if kinds == "iu" { "integers" } else { "numbers" }, dt.str()?)));
+    }
+    let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
+    if shape.len() != 2 || shape[1] != 3 {
+        return Err(invalid(format!("{what} must have shape (N, 3), got {shape:?}")));
+    }
+    np.call_method1("ascontiguousarray", (arr, dtype))
+}
+
+fn points(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Vec3>> {
+    let arr: PyReadonlyArray2<f64> = rows3(obj, what, "fiu", "float64")?.extract()?;
+    Ok(arr.as_slice()?.chunks_exact(3).map(|p| Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32)).collect())
+}
+
+fn triangles(obj: &Bound<'_, PyAny>) -> PyResult<Vec<[u32; 3]>> {
+    let arr: PyReadonlyArray2<i64> = rows3(obj, "indices", "iu", "int64")?.extract()?;
+    let s = arr.as_slice()?;
+    if let Some(i) = s.iter().position(|&v| v < 0 || v > u32::MAX as i64) {
+        return Err(invalid(format!("face {} has index {}, outside 0..{}", i / 3, s[i], u32::MAX)));
+    }
+    Ok(s.chunks_exact(3).map(|t| [t[0] as u32, t[1] as u32, t[2] as u32]).collect())
+}
+
+fn vec_to_array2<T: numpy::Element>(py: Python<'_>, v: Vec<T>, rows: usize, cols: usize) -> Bound<'_, PyArray2<T>> {
+    Array2::from_shape_vec((rows, cols), v).expect("shape matches length").into_pyarray(py)
+}
+
+fn vec3s_to_array<'py>(py: Python<'py>, v: &[Vec3]) -> Bound<'py, PyArray2<f32>> {
+    vec_to_array2(py, v.iter().flat_map(|p| p.to_array()).collect(), v.len(), 3)
+}
+
+// ---------------------------------------------------------------- Material
+
+/// Surface reflectances for SPEC.md's lighting: ambient `ka`, diffuse `kd`,
+/// specular `ks`, emission `ke` (each one number or an RGB triple) and the
+/// glossiness `shininess` (p >= 0). `ka` defaults to `kd`.
+#[pyclass(name = "Material", module = "raster", frozen, eq)]
+#[derive(Clone, PartialEq)]
+pub struct PyMaterial(Material);
+
+#[pymethods]
+impl PyMaterial {
+    #[new]
+    #[pyo3(signature = (kd=ColourArg::Grey(0.8), ka=None, ks=ColourArg::Grey(0.25), ke=ColourArg::Grey(0.0), shininess=32.0, name="material"))]
+    fn new(kd: ColourArg, ka: Option<ColourArg>, ks: ColourArg, ke: ColourArg, shininess: f32, name: &str) -> PyResult<Self> {
+        let kd: Vec3 = kd.into();
+        Material::new(name, ka.map_or(kd, Vec3::from), kd, ks.into(), ke.into(), shininess).map(PyMaterial).map_err(invalid)
+    }
+    #[getter]
+    fn ka(&self) -> (f32, f32, f32) {
+        v3(self.0.ka)
+    }
+    #[getter]
+    fn kd(&self) -> (f32, f32, f32) {
+        v3(self.0.kd)
+    }
+    #[getter]
+    fn ks(&self) -> (f32, f32, f32) {
+        v3(self.0.ks)
+    }
+    #[getter]
+    fn ke(&self) -> (f32, f32, f32) {
+        v3(self.0.ke)
+    }
+    #[getter]
+    fn shininess(&self) -> f32 {
+        self.0.shininess
+    }
+    #[getter]
+    fn name(&self) -> &str {
+        &self.0.name
+    }
+    fn __repr__(&self) -> String {
+        let m = &self.0;
+        format!("Material(kd={:?}, ka={:?}, ks={:?}, ke={:?}, shininess={}, name={:?})", v3(m.kd), v3(m.ka), v3(m.ks), v3(m.ke), m.shininess, m.name)
+    }
+}
+
+// ---------------------------------------------------------------- Lights
+
+fn colours(diffuse: ColourArg, specular: Option<ColourArg>, ambient: ColourArg) -> LightColours {
+    let diffuse: Vec3 = diffuse.into();
+    LightColours { ambient: ambient.into(), diffuse, specular: specular.map_or(diffuse, Vec3::from) }
+}
+
+fn attenuation(a: (f32, f32, f32)) -> PyResult<Attenuation> {
+    Attenuation::new(a.0, a.1, a.2).map_err(invalid)
+}
+
+fn colour_repr(l: &Light) -> String {
+    format!("diffuse={:?}, specular={:?}, ambient={:?}", v3(l.diffuse), v3(l.specular), v3(l.ambient))
+}
+
+fn range_of(r: f32) -> Option<f32> {
+    r.is_finite().then_some(r)
+}
+
+/// A light infinitely far away, travelling along `direction`.
+#[pyclass(name = "DirectionalLight", module = "raster", frozen)]
+#[derive(Clone)]
+pub struct PyDirectionalLight(Light);
+
+#[pymethods]
+impl PyDirectionalLight {
+    #[new]
+    #[pyo3(signature = (direction, diffuse=ColourArg::Grey(1.0), specular=None, ambient=ColourArg::Grey(0.0)))]
+    fn new(direction: [f32; 3], diffuse: ColourArg, specular: Option<ColourArg>, ambient: ColourArg) -> PyResult<Self> {
+        Light::directional(Vec3::from(direction), colours(diffuse, specular, ambient)).map(Self).map_err(invalid)
+    }
+    #[getter]
+    fn direction(&self) -> (f32, f32, f32) {
+        match self.0.kind {
+            LightKind::Directional { direction } => v3(direction),
+            _ => unreachable!("a DirectionalLight holds a directional light"),
+        }
+    }
+    #[getter]
+    fn diffuse(&self) -> (f32, f32, f32) {
+        v3(self.0.diffuse)
+    }
+    #[getter]
+    fn specular(&self) -> (f32, f32, f32) {
+        v3(self.0.specular)
+    }
+    #[getter]
+    fn ambient(&self) -> (f32, f32, f32) {
+        v3(self.0.ambient)
+    }
+    fn __repr__(&self) -> String {
+        format!("DirectionalLight(direction={:?}, {})", self.direction(), colour_repr(&self.0))
+    }
+}
+
+/// A point light at `position`, attenuated by 1 / (c + l d + q d^2) and cut off beyond `range`.
+#[pyclass(name = "PointLight", module = "raster", frozen)]
+#[derive(Clone)]
+pub struct PyPointLight(Light);
+
+#[pymethods]
+impl PyPointLight {
+    #[new]
+    #[pyo3(signature = (position, diffuse=ColourArg::Grey(1.0), specular=None, ambient=ColourArg::Grey(0.0), attenuation=(1.0, 0.0, 0.0), range=None))]
+    fn new(position: [f32; 3], diffuse: ColourArg, specular: Option<ColourArg>, ambient: ColourArg, attenuation: (f32, f32, f32), range: Option<f32>) -> PyResult<Self> {
+        Light::point(Vec3::from(position), self::attenuation(attenuation)?, range, colours(diffuse, specular, ambient)).map(Self).map_err(invalid)
+    }
+    #[getter]
+    fn position(&self) -> (f32, f32, f32) {
+        match self.0.kind {
+            LightKind::Point { position, .. } => v3(position),
+            _ => unreachable!("a PointLight holds a point light"),
+        }
+    }
+    #[getter]
+    fn attenuation(&self) -> (f32, f32, f32) {
+        match self.0.kind {
+            LightKind::Point { attenuation: a, .. } => (a.constant, a.linear, a.quadratic),
+            _ => unreachable!("a PointLight holds a point light"),
+        }
+    }
+    #[getter]
+    fn range(&self) -> Option<f32> {
+        match self.0.kind {
+            LightKind::Point { range, .. } => range_of(range),
+            _ => unreachable!("a PointLight holds a point light"),
+        }
+    }
+    #[getter]
+    fn diffuse(&self) -> (f32, f32, f32) {
+        v3(self.0.diffuse)
+    }
+    #[getter]
+    fn specular(&self) -> (f32, f32, f32) {
+        v3(self.0.specular)
+    }
+    #[getter]
+    fn ambient(&self) -> (f32, f32, f32) {
+        v3(self.0.ambient)
+    }
+    fn __repr__(&self) -> String {
+        format!("PointLight(position={:?}, {}, attenuation={:?}, range={:?})", self.position(), colour_repr(&self.0), self.attenuation(), self.range())
+    }
+}
+
+/// A spot light: Direct3D's cone with full angles `inner` <= `outer` (degrees) and `falloff`.
+#[pyclass(name = "SpotLight", module = "raster", frozen)]
+#[derive(Clone)]
+pub struct PySpotLight(Light);
+
+#[pymethods]
+impl PySpotLight {
+    #[new]
+    #[pyo3(signature = (position, direction, inner=30.0, outer=45.0, falloff=1.0, diffuse=ColourArg::Grey(1.0), specular=None, ambient=ColourArg::Grey(0.0), attenuation=(1.0, 0.0, 0.0), range=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        position: [f32; 3],
+        direction: [f32; 3],
+        inner: f32,
+        outer: f32,
+        falloff: f32,
+        diffuse: ColourArg,
+        specular: Option<ColourArg>,
+        ambient: ColourArg,
+        attenuation: (f32, f32, f32),
+        range: Option<f32>,
+    ) -> PyResult<Self> {
+        Light::spot(Vec3::from(position), Vec3::from(direction), inner, outer, falloff, self::attenuation(attenuation)?, range, colours(diffuse, specular, ambient))
+            .map(Self)
+            .map_err(invalid)
+    }
+    #[getter]
+    fn position(&self) -> (f32, f32, f32) {
+        self.parts().0
+    }
+    #[getter]
+    fn direction(&self) -> (f32, f32, f32) {
+        self.parts().1
+    }
+    #[getter]
+    fn inner(&self) -> f32 {
+        self.parts().2
+    }
+    #[getter]
+    fn outer(&self) -> f32 {
+        self.parts().3
+    }
+    #[getter]
+    fn falloff(&self) -> f32 {
+        self.parts().4
+    }
+    #[getter]
+    fn attenuation(&self) -> (f32, f32, f32) {
+        self.parts().5
+    }
+    #[getter]
+    fn range(&self) -> Option<f32> {
+        self.parts().6
+    }
+    #[getter]
+    fn diffuse(&self) -> (f32, f32, f32) {
+        v3(self.0.diffuse)
+    }
+    #[getter]
+    fn specular(&self) -> (f32, f32, f32) {
+        v3(self.0.specular)
+    }
+    #[getter]
+    fn ambient(&self) -> (f32, f32, f32) {
+        v3(self.0.ambient)
+    }
+    fn __repr__(&self) -> String {
+        let (p, d, i, o, f, a, r) = self.parts();
+        format!("SpotLight(position={p:?}, direction={d:?}, inner={i}, outer={o}, falloff={f}, {}, attenuation={a:?}, range={r:?})", colour_repr(&self.0))
+    }
+}
+
+type SpotParts = ((f32, f32, f32), (f32, f32, f32), f32, f32, f32, (f32, f32, f32), Option<f32>);
+
+impl PySpotLight {
+    fn parts(&self) -> SpotParts {
+        match self.0.kind {
+            LightKind::Spot { position, direction, inner_deg, outer_deg, falloff, attenuation: a, range, .. } => {
+                (v3(position), v3(direction), inner_deg, outer_deg, falloff, (a.constant, a.linear, a.quadratic), range_of(range))
+            }
+            _ => unreachable!("a SpotLight holds a spot light"),
+        }
+    }
+}
+
+fn light_of(obj: &Bound<'_, PyAny>) -> PyResult<Light> {
+    if let Ok(l) = obj.downcast::<PyDirectionalLight>() {
+        Ok(l.get().0.clone())
+    } else if let Ok(l) = obj.downcast::<PyPointLight>() {
+        Ok(l.get().0.clone())
+    } else if let Ok(l) = obj.downcast::<PySpotLight>() {
+        Ok(l.get().0.clone())
+    } else {
+        Err(PyTypeError::new_err(format!("expected a DirectionalLight, PointLight or SpotLight, got {}", obj.get_type().name()?)))
+    }
+}
+
+// ---------------------------------------------------------------- Mesh
+
+/// A triangle mesh: positions (N, 3), triangle indices (M, 3), optional
+/// vertex normals (N, 3); without normals they are averaged over faces
+/// sharing a position (angle-weighted), split at `crease_angle` degrees if given.
+#[pyclass(name = "Mesh", module = "raster", frozen)]
+#[derive(Clone)]
+pub struct PyMesh(Arc<Mesh>);
+
+#[pymethods]
+impl PyMesh {
+    #[new]
+    #[pyo3(signature = (positions, indices, normals=None, crease_angle=None))]
+    fn new(positions: &Bound<'_, PyAny>, indices: &Bound<'_, PyAny>, normals: Option<&Bound<'_, PyAny>>, crease_angle: Option<f32>) -> PyResult<Self> {
+        let p = points(positions, "positions")?;
+        let t = triangles(indices)?;
+        let n = normals.map(|n| points(n, "normals")).transpose()?;
+        Mesh::new(p, t, n, crease_angle).map(|m| PyMesh(Arc::new(m))).map_err(invalid)
+    }
+
+    /// Load an OBJ file (and its MTL's materials). A missing or malformed MTL
+    /// is a warning and the default material. `mtllib` paths outside the
+    /// file's folder are opened only with `allow_outside_paths=True`.
+    #[staticmethod]
+    #[pyo3(signature = (path, crease_angle=None, allow_outside_paths=false))]
+    fn from_obj(py: Python<'_>, path: PathBuf, crease_angle: Option<f32>, allow_outside_paths: bool) -> PyResult<Self> {
+        let options = ObjOptions { crease_angle, allow_outside_paths };
+        let loaded = py.allow_threads(|| load_obj(&path, &options)).map_err(to_py)?;
+        let category = py.get_type::<PyUserWarning>();
+        for w in &loaded.warnings {
+            PyErr::warn(py, &category, &std::ffi::CString::new(w.as_str()).unwrap_or_default(), 1)?;
+        }
+        Ok(PyMesh(Arc::new(loaded.mesh)))
+    }
+
+    /// A latitude-longitude sphere: 2 segments (rings - 1) triangles.
+    #[staticmethod]
+    #[pyo3(signature = (radius=1.0, segments=64, rings=32))]
+    fn uv_sphere(radius: f32, segments: u32, rings: u32) -> PyResult<Self> {
+        shapes::uv_sphere(radius, segments, rings).map(|m| PyMesh(Arc::new(m))).map_err(invalid)
+    }
+
+    /// A torus around the y axis.
+    #[staticmethod]
+    #[pyo3(signature = (major=1.0, minor=0.3, major_segments=64, minor_segments=32))]
+    fn torus(major: f32, minor: f32, major_segments: u32, minor_segments: u32) -> PyResult<Self> {
+        shapes::torus(major, minor, major_segments, minor_segments).map(|m| PyMesh(Arc::new(m))).map_err(invalid)
+    }
+
+    /// An axis-aligned cube centred at the origin.
+    #[staticmethod]
+    #[pyo3(signature = (size=1.0))]
+    fn cube(size: f32) -> PyResult<Self> {
+        shapes::cube(size).map(|m| PyMesh(Arc::new(m))).map_err(invalid)
+    }
+
+    /// A square in the xz plane facing +y.
+    #[staticmethod]
+    #[pyo3(signature = (size=1.0, divisions=1))]
+    fn plane(size: f32, divisions: u32) -> PyResult<Self> {
+        shapes::plane(size, divisions).map(|m| PyMesh(Arc::new(m))).map_err(invalid)
+    }
+
+    #[getter]
+    fn positions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
+        vec3s_to_array(py, &self.0.positions)
+    }
+    #[getter]
+    fn indices<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<u32>> {
+        vec_to_array2(py, self.0.indices.iter().flatten().copied().collect(), self.0.indices.len(), 3)
+    }
+    /// The normals given with the mesh (unit length; zero where unusable), or None.
+    #[getter]
+    fn normals<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f32>>> {
+        self.0.given_normals.as_ref().map(|n| vec3s_to_array(py, n))
+    }
+    /// The normals shading uses; zero rows fall back to the face normal.
+    #[getter]
+    fn vertex_normals<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
+        vec3s_to_array(py, &self.0.normals)
+    }
+    #[getter]
+    fn material_ids<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<u32>> {
+        self.0.material_ids.clone().into_pyarray(py)
+    }
+    #[getter]
+    fn materials(&self) -> Vec<PyMaterial> {
+        self.0.materials.iter().cloned().map(PyMaterial).collect()
+    }
+    #[getter]
+    fn crease_angle(&self) -> Option<f32> {
+        self.0.crease_angle
+    }
+    #[getter]
+    fn num_vertices(&self) -> usize {
+        self.0.positions.len()
+    }
+    #[getter]
+    fn num_triangles(&self) -> usize {
+        self.0.indices.len()
+    }
+    /// (min, max) corners of the axis-aligned bounding box.
+    fn bounds(&self) -> ((f32, f32, f32), (f32, f32, f32)) {
+        let (lo, hi) = self.0.bounds();
+        (v3(lo), v3(hi))
+    }
+    /// (centre, radius) of a sphere around the mesh.
+    fn bounding_sphere(&self) -> ((f32, f32, f32), f32) {
+        let (c, r) = self.0.bounding_sphere();
+        (v3(c), r)
+    }
+    fn __repr__(&self) -> String {
+        format!("Mesh(num_vertices={}, num_triangles={}, materials={})", self.0.positions.len(), self.0.indices.len(), self.0.materials.len())
+    }
+}
+
+// ---------------------------------------------------------------- Camera
+
+/// A look-at camera with a perspective (vertical `fov` in degrees) or
+/// orthographic (view `height` in world units) projection.
+#[pyclass(name = "Camera", module = "raster", frozen)]
+#[derive(Clone)]
+pub struct PyCamera(Camera);
+
+fn projection(fov: f64, orthographic: bool, height: f64) -> Projection {
+    if orthographic {
+        Projection::Orthographic { height }
+    } else {
+        Projection::Perspective { fov_y: fov }
+    }
+}
+
+#[pymethods]
+impl PyCamera {
+    #[new]
+    #[pyo3(signature = (eye=[0.0, 0.0, 5.0], target=[0.0, 0.0, 0.0], up=[0.0, 1.0, 0.0], fov=45.0, near=0.1, far=100.0, orthographic=false, height=2.0))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(eye: [f64; 3], target: [f64; 3], up: [f64; 3], fov: f64, near: f64, far: f64, orthographic: bool, height: f64) -> PyResult<Self> {
+        Camera::new(DVec3::from(eye), DVec3::from(target), DVec3::from(up), projection(fov, orthographic, height), near, far).map(Self).map_err(invalid)
+    }
+
+    /// A perspective camera at `eye` looking at `target`.
+    #[staticmethod]
+    #[pyo3(signature = (eye, target=[0.0, 0.0, 0.0], up=[0.0, 1.0, 0.0], fov=45.0, near=0.1, far=100.0))]
+    fn perspective(eye: [f64; 3], target: [f64; 3], up: [f64; 3], fov: f64, near: f64, far: f64) -> PyResult<Self> {
+        Self::new(eye, target, up, fov, near, far, false, 2.0)
+    }
+
+    /// An orthographic camera at `eye` looking at `target`, `height` world units tall.
+    #[staticmethod]
+    #[pyo3(signature = (eye, target=[0.0, 0.0, 0.0], up=[0.0, 1.0, 0.0], height=2.0, near=0.0, far=100.0))]
+    fn orthographic(eye: [f64; 3], target: [f64; 3], up: [f64; 3], height: f64, near: f64, far: f64) -> PyResult<Self> {
+        Self::new(eye, target, up, 45.0, near, far, true, height)
+    }
+
+    /// Frame a Mesh or Scene (its bounding sphere) from `direction` (towards the
+    /// viewer), filling the smaller field of view of an image of `aspect` = width / height.
+    #[staticmethod]
+    #[pyo3(signature = (target, direction=None, fov=45.0, orthographic=false, aspect=1.0, margin=1.05))]
+    fn fit(target: &Bound<'_, PyAny>, direction: Option<[f32; 3]>, fov: f64, orthographic: bool, aspect: f64, margin: f64) -> PyResult<Self> {
+        let (c, r) = if let Ok(m) = target.downcast::<PyMesh>() {
+            m.get().0.bounding_sphere()
+        } else if let Ok(s) = target.downcast::<PyScene>() {
+            s.borrow().bounding_sphere().ok_or_else(|| invalid("cannot fit an empty scene".into()))?
+        } else {
+            return Err(PyTypeError::new_err("fit expects a Mesh or a Scene"));
+        };
+        if !(aspect.is_finite() && aspect > 0.0 && margin.is_finite() && margin >= 1.0) {
+            return Err(invalid(format!("aspect must be > 0 and margin >= 1, got {aspect} and {margin}")));
+        }
+        let dir = direction.map_or(DEFAULT_VIEW_DIRECTION, Vec3::from);
+        Camera::fit(c, r, dir, projection(fov, orthographic, 2.0), aspect, margin).map(Self).map_err(invalid)
+    }
+
+    /// The same projection, moved to look from `eye` at `target`.
+    #[pyo3(signature = (eye, target=[0.0, 0.0, 0.0], up=None))]
+    fn look_at(&self, eye: [f64; 3], target: [f64; 3], up: Option<[f64; 3]>) -> PyResult<Self> {
+        let c = &self.0;
+        Camera::new(DVec3::from(eye), DVec3::from(target), up.map_or(c.up, DVec3::from), c.projection, c.near, c.far).map(Self).map_err(invalid)
+    }
+
+    #[getter]
+    fn eye(&self) -> (f64, f64, f64) {
+        d3(self.0.eye)
+    }
+    #[getter]
+    fn target(&self) -> (f64, f64, f64) {
+        d3(self.0.target)
+    }
+    #[getter]
+    fn up(&self) -> (f64, f64, f64) {
+        d3(self.0.up)
+    }
+    #[getter]
+    fn near(&self) -> f64 {
+        self.0.near
+    }
+    #[getter]
+    fn far(&self) -> f64 {
+        self.0.far
+    }
+    #[getter]
+    fn is_orthographic(&self) -> bool {
+        !self.0.is_perspective()
+    }
+    /// Vertical field of view in degrees (None for orthographic cameras).
+    #[getter]
+    fn fov(&self) -> Option<f64> {
+        match self.0.projection {
+            Projection::Perspective { fov_y } => Some(fov_y),
+            Projection::Orthographic { .. } => None,
+        }
+    }
+    /// Height of the orthographic view volume (None for perspective cameras).
+    #[getter]
+    fn height(&self) -> Option<f64> {
+        match self.0.projection {
+            Projection::Orthographic { height } => Some(height),
+            Projection::Perspective { .. } => None,
+        }
+    }
+    /// The 4x4 world-to-view matrix (column vectors: p_view = V @ p).
+    fn view_matrix<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        vec_to_array2(py, self.0.view().transpose().to_cols_array().to_vec(), 4, 4)
+    }
+    /// The 4x4 view-to-clip matrix for an image of `aspect` = width / height.
+    #[pyo3(signature = (aspect=1.0))]
+    fn projection_matrix<'py>(&self, py: Python<'py>, aspect: f64) -> Bound<'py, PyArray2<f64>> {
+        vec_to_array2(py, self.0.projection_matrix(aspect).transpose().to_cols_array().to_vec(), 4, 4)
+    }
+    fn __repr__(&self) -> String {
+        let c = &self.0;
+        let proj = match c.projection {
+            Projection::Perspective { fov_y } => format!("fov={fov_y}"),
+            Projection::Orthographic { height } => format!("orthographic=True, height={height}"),
+        };
+        format!("Camera(eye={:?}, target={:?}, up={:?}, {proj}, near={}, far={})", d3(c.eye), d3(c.target), d3(c.up), c.near, c.far)
+    }
+}
+
+// ---------------------------------------------------------------- Scene and Frame
+
+/// Meshes with their materials, lights, the global ambient light and the background colour.
+#[pyclass(name = "Scene", module = "raster")]
+pub struct PyScene {
+    items: Vec<(Py<PyMesh>, Option<PyMaterial>)>,
+    lights: Vec<PyObject>,
+    ambient: Vec3,
+    background: Vec3,
+}
+
+impl PyScene {
+    fn bounding_sphere(&self) -> Option<(Vec3, f32)> {
+        // The sphere around all the items' spheres' bounding box.
+        let spheres: Vec<(Vec3, f32)> = self.items.iter().map(|(m, _)| m.get().0.bounding_sphere()).collect();
+        let lo = spheres.iter().map(|(c, r)| *c - *r).reduce(Vec3::min)?;
+        let hi = spheres.iter().map(|(c, r)| *c + *r).reduce(Vec3::max)?;
+        let c = (lo + hi) * 0.5;
+        Some((c, spheres.iter().map(|(s, r)| (*s - c).length() + r).fold(0.0, f32::max)))
+    }
+}
+
+fn parse_shading(s: &str) -> PyResult<ShadingMode> {
+    match s {
+        "flat" => Ok(ShadingMode::Flat),
+        "gouraud" => Ok(ShadingMode::Gouraud),
+        "phong" => Ok(ShadingMode::Phong),
+        _ => Err(invalid(format!("shading must be 'flat', 'gouraud' or 'phong', got {s:?}"))),
+    }
+}
+
+fn parse_specular(s: &str) -> PyResult<SpecularModel> {
+    match s {
+        "blinn" => Ok(SpecularModel::Blinn),
+        "phong" => Ok(SpecularModel::Phong),
+        _ => Err(invalid(format!("specular must be 'blinn' or 'phong', got {s:?}"))),
+    }
+}
+
+#[pymethods]
+impl PyScene {
+    #[new]
+    #[pyo3(signature = (lights=Vec::new(), ambient=ColourArg::Grey(0.2), background=ColourArg::Grey(0.0)))]
+    fn new(lights: Vec<Bound<'_, PyAny>>, ambient: ColourArg, background: ColourArg) -> PyResult<Self> {
+        let mut s = PyScene { items: Vec::new(), lights: Vec::new(), ambient: ambient.into(), background: background.into() };
+        for (what, c) in [("ambient", s.ambient), ("background", s.background)] {
+            if !c.is_finite() || c.min_element() < 0.0 {
+                return Err(invalid(format!("{what} must be finite and non-negative, got {:?}", c.to_array())));
+            }
+        }
+        for l in lights {
+            s.add_light(l)?;
+        }
+        Ok(s)
+    }
+
+    /// Add a mesh; `material` replaces the mesh's own materials (from its MTL) if given.
+    #[pyo3(signature = (mesh, material=None))]
+    fn add(&mut self, mesh: Py<PyMesh>, material: Option<PyMaterial>) {
+        self.items.push((mesh, material));
+    }
+
+    fn add_light(&mut self, light: Bound<'_, PyAny>) -> PyResult<()> {
+        light_of(&light)?;
+        self.lights.push(light.unbind());
+        Ok(())
+    }
+
+    /// The (mesh, material or None) pairs in drawing order.
+    #[getter]
+    fn meshes(&self, py: Python<'_>) -> Vec<(Py<PyMesh>, Option<PyMaterial>)> {
+        self.items.iter().map(|(m, mat)| (m.clone_ref(py), mat.clone())).collect()
+    }
+    #[getter]
+    fn lights(&self, py: Python<'_>) -> Vec<PyObject> {
+        self.lights.iter().map(|l| l.clone_ref(py)).collect()
+    }
+    #[getter]
+    fn ambient(&self) -> (f32, f32, f32) {
+        v3(self.ambient)
+    }
+    #[getter]
+    fn background(&self) -> (f32, f32, f32) {
+        v3(self.background)
+    }
+
+    /// Render the scene to a Frame. The GIL is released while rendering, and
+    /// Ctrl-C stops a long render within a fraction of a second.
+    #[pyo3(signature = (camera, width, height, shading="phong", specular="blinn", local_viewer=None, two_sided=false, cull_back_faces=false, threads=None, linear=false, depth=false))]
+    #[allow(clippy::too_many_arguments)]
+    fn render(
+        &self,
+        py: Python<'_>,
+        camera: &PyCamera,
+        width: i64,
+        height: i64,
+        shading: &str,
+        specular: &str,
+        local_viewer: Option<bool>,
+        two_sided: bool,
+        cull_back_faces: bool,
+        threads: Option<i64>,
+        linear: bool,
+        depth: bool,
+    ) -> PyResult<PyFrame> {
+        let dim = |v: i64| u32::try_from(v).map_err(|_| invalid(format!("image size {width}x{height} is invalid: sides must be positive")));
+        let threads = threads.map(|t| usize::try_from(t).map_err(|_| invalid(format!("threads must be positive, got {t}")))).transpose()?;
+        let settings = RenderSettings {
+            width: dim(width)?,
+            height: dim(height)?,
+            shading: parse_shading(shading)?,
+            specular: parse_specular(specular)?,
+            local_viewer,
+            two_sided,
+            cull_back_faces,
+            threads,
+            linear,
+            depth,
+        };
+        crate::render::check_size(settings.width, settings.height).map_err(to_py)?;
+        let scene = Scene {
+            items: self.items.iter().map(|(m, mat)| SceneItem { mesh: m.get().0.clone(), material: mat.as_ref().map(|m| m.0.clone()) }).collect(),
+            lights: self.lights.iter().map(|l| light_of(l.bind(py))).collect::<PyResult<_>>()?,
+            ambient: self.ambient,
+            background: self.background,
+        };
+        let camera = camera.0;
+        let frame = run_interruptibly(py, move |cancel| render(&scene, &camera, &settings, cancel))?;
+        let (w, h) = (frame.width as usize, frame.height as usize);
+        Ok(PyFrame {
+            rgb: Array3::from_shape_vec((h, w, 3), frame.rgb).expect("frame size").into_pyarray(py).unbind(),
+            linear: frame.linear.map(|l| Array3::from_shape_vec((h, w, 3), l).expect("frame size").into_pyarray(py).unbind()),
+            depth: frame.depth.map(|d| vec_to_array2(py, d, h, w).unbind()),
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Scene(meshes={}, lights={}, ambient={:?}, background={:?})", self.items.len(), self.lights.len(), v3(self.ambient), v3(self.background))
+    }
+}
+
+/// Run `work` on its own thread with the GIL released, checking for signals
+/// (Ctrl-C) every 50 ms; on one, cancel the work, wait for it, and raise.
+/// A panic in the work becomes a RuntimeError, never a crash.
+fn run_interruptibly<T: Send>(py: Python<'_>, work: impl FnOnce(&AtomicBool) -> crate::Result<T> + Send) -> PyResult<T> {
+    let cancel = AtomicBool::new(false);
+    std::thread::scope(|s| {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let cancel = &cancel;
+        s.spawn(move || {
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| work(cancel)));
+            let _ = tx.send(r);
+        });
+        let mut rx = rx;
+        loop {
+            // The receiver travels into the GIL-free closure and back (it is Send, not Sync).
+            let (back, got) = py.allow_threads(move || {
+                let got = rx.recv_timeout(Duration::from_millis(50));
+                (rx, got)
+            });
+            rx = back;
+            match got {
+                Ok(Ok(r)) => return r.map_err(to_py),
+                Ok(Err(_)) => return Err(PyRuntimeError::new_err("internal error: the renderer panicked")),
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                    if let Err(e) = py.check_signals() {
+                        cancel.store(true, Ordering::Relaxed);
+                        let _ = py.allow_threads(move || rx.recv());
+                        return Err(e);
+                    }
+                }
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => return Err(PyRuntimeError::new_err("internal error: the renderer stopped")),
+            }
+        }
+    })
+}
+
+/// A rendered image: `rgb` (H, W, 3) uint8 with row 0 at the top; `linear`
+/// (H, W, 3) float32 unclamped colour and `depth` (H, W) float32 view-space
+/// depth (inf where empty), where asked for.
+#[pyclass(name = "Frame", module = "raster", frozen)]
+pub struct PyFrame {
+    #[pyo3(get)]
+    rgb: Py<PyArray3<u8>>,
+    #[pyo3(get)]
+    linear: Option<Py<PyArray3<f32>>>,
+    #[pyo3(get)]
+    depth: Option<Py<PyArray2<f32>>>,
+}
+
+#[pymethods]
+impl PyFrame {
+    #[getter]
+    fn width(&self, py: Python<'_>) -> usize {
+        self.rgb.bind(py).shape()[1]
+    }
+    #[getter]
+    fn height(&self, py: Python<'_>) -> usize {
+        self.rgb.bind(py).shape()[0]
+    }
+    /// `numpy.asarray(frame)` is the RGB image.
+    #[pyo3(signature = (dtype=None, copy=None))]
+    fn __array__<'py>(&self, py: Python<'py>, dtype: Option<Bound<'py, PyAny>>, copy: Option<bool>) -> PyResult<Bound<'py, PyAny>> {
+        let arr = self.rgb.bind(py).clone().into_any();
+        let arr = match dtype {
+            Some(d) => arr.call_method1("astype", (d,))?,
+            None if copy == Some(true) => arr.call_method0("copy")?,
+            None => arr,
+        };
+        Ok(arr)
+    }
+    /// Write the RGB image as a PNG file, atomically (no partial file on failure).
+    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        save_png(py, path, self.rgb.bind(py).readonly())
+    }
+    fn __repr__(&self, py: Python<'_>) -> String {
+        format!("Frame(width={}, height={}, linear={}, depth={})", self.width(py), self.height(py), self.linear.is_some(), self.depth.is_some())
+    }
+}
+
+fn save_png(py: Python<'_>, path: PathBuf, rgb: PyReadonlyArray3<'_, u8>) -> PyResult<()> {
+    let shape = rgb.shape().to_vec();
+    if shape[2] != 3 {
+        return Err(invalid(format!("an image to save must have shape (H, W, 3), got {shape:?}")));
+    }
+    let data = rgb.as_array().iter().copied().collect::<Vec<u8>>();
+    py.allow_threads(|| write_png(&path, shape[1] as u32, shape[0] as u32, &data)).map_err(to_py)
+}
+
+/// Write an (H, W, 3) uint8 array as a PNG file, atomically.
+#[pyfunction]
+#[pyo3(name = "write_png")]
+fn py_write_png(py: Python<'_>, path: PathBuf, rgb: PyReadonlyArray3<'_, u8>) -> PyResult<()> {
+    save_png(py, path, rgb)
+}
+
+#[pymodule]
+fn _raster(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyMaterial>()?;
+    m.add_class::<PyDirectionalLight>()?;
+    m.add_class::<PyPointLight>()?;
+    m.add_class::<PySpotLight>()?;
+    m.add_class::<PyMesh>()?;
+    m.add_class::<PyCamera>()?;
+    m.add_class::<PyScene>()?;
+    m.add_class::<PyFrame>()?;
+    m.add_function(wrap_pyfunction!(py_write_png, m)?)?;
+    m.add("ObjError", m.py().get_type::<ObjError>())?;
+    Ok(())
+}

@@ -1,0 +1,74 @@
+//! Span walking: each screen band walks the rows of the triangles binned to
+//! it, depth-tests each covered pixel centre before shading it, and writes
+//! colour, linear colour and depth. Generic over the shading mode, so each
+//! mode's pixel loop is compiled on its own with no per-pixel branch on it.
+
+use super::setup::Setup;
+use glam::Vec3;
+
+/// The rows `[y0, y0 + rows)` of the frame buffers, owned by one thread at a time.
+pub struct Band<'a> {
+    pub y0: usize,
+    pub rows: usize,
+    pub width: usize,
+    pub rgb: &'a mut [u8],
+    /// NDC depth of the nearest surface so far, cleared to the far value 1.
+    pub zbuf: &'a mut [f32],
+    pub linear: Option<&'a mut [f32]>,
+    pub depth: Option<&'a mut [f32]>,
+}
+
+/// What a shading mode computes at a covered pixel: the unclamped linear
+/// colour and the colour to quantise (clamped as SPEC.md says per mode).
+pub trait PixelShader<T>: Sync {
+    fn shade(&self, tri: &T, b: [f32; 3]) -> (Vec3, Vec3);
+}
+
+/// A set-up triangle together with what its shader reads.
+pub trait Shaded {
+    fn setup(&self) -> &Setup;
+    /// View-space depth at each original vertex, for the depth output.
+    fn view_depth(&self) -> [f32; 3];
+}
+
+/// SPEC.md 'Conventions': 8-bit output is round(clamp(c, 0, 1) * 255).
+#[inline(always)]
+pub fn quantise(c: f32) -> u8 {
+    (c.clamp(0.0, 1.0) * 255.0 + 0.5) as u8
+}
+
+/// Rasterise one triangle into the band.
+#[inline]
+pub fn scan_triangle<T: Shaded, S: PixelShader<T>>(tri: &T, shader: &S, band: &mut Band) {
+    let s = tri.setup();
+    let first = (s.coverage.first_row as usize).max(band.y0);
+    let last = (s.coverage.last_row as usize).min(band.y0 + band.rows - 1);
+    let [ox, oy] = s.origin;
+    for y in first..=last {
+        let (x0, x1) = s.coverage.span(y as i32);
+        let fy = y as f32 + 0.5 - oy;
+        let row = (y - band.y0) * band.width;
+        for x in x0 as usize..x1 as usize {
+            let fx = x as f32 + 0.5 - ox;
+            let i = row + x;
+            let z = s.z.at(fx, fy);
+            if !(z < band.zbuf[i]) {
+                continue;
+            }
+            let q = 1.0 / s.q.at(fx, fy);
+            let b = [s.u[0].at(fx, fy) * q, s.u[1].at(fx, fy) * q, s.u[2].at(fx, fy) * q];
+            let (linear, clamped) = shader.shade(tri, b);
+            band.zbuf[i] = z;
+            band.rgb[3 * i] = quantise(clamped.x);
+            band.rgb[3 * i + 1] = quantise(clamped.y);
+            band.rgb[3 * i + 2] = quantise(clamped.z);
+            if let Some(l) = band.linear.as_deref_mut() {
+                l[3 * i..3 * i + 3].copy_from_slice(&linear.to_array());
+            }
+            if let Some(d) = band.depth.as_deref_mut() {
+                let vd = tri.view_depth();
+                d[i] = b[0] * vd[0] + b[1] * vd[1] + b[2] * vd[2];
+            }
+        }
+    }
+}

@@ -1,0 +1,305 @@
+//! Triangle setup (SPEC.md 'Rasterisation rules'): window positions snapped
+//! to 1/256 pixel, integer edge functions, the top-left fill rule, and the
+//! planes that the span walker evaluates at pixel centres for perspective-
+//! correct barycentrics and depth.
+
+use glam::{DVec3, DVec4};
+
+/// Sub-pixel precision: 8 bits, as GL implementations and Direct3D use.
+pub const SUBPIXEL_BITS: u32 = 8;
+pub const SUBPIXEL: i64 = 1 << SUBPIXEL_BITS;
+const HALF_PIXEL: i64 = SUBPIXEL / 2;
+
+/// A vertex in window space: snapped position in sub-pixel units (x right,
+/// y down, pixel (i, j) centred at (256 i + 128, 256 j + 128)), NDC depth,
+/// and 1 / w_clip.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WindowVertex {
+    pub x: i64,
+    pub y: i64,
+    pub z: f64,
+    pub inv_w: f64,
+}
+
+/// The viewport transform of SPEC.md 'Conventions', then the snap:
+/// `x_w = (x/w + 1) (W/2)`, `y_w = (1 - y/w) (H/2)`, `X = floor(256 x_w + 1/2)`.
+#[inline]
+pub fn to_window(c: DVec4, width: f64, height: f64) -> WindowVertex {
+    let snap = |v: f64| (v * SUBPIXEL as f64 + 0.5).floor() as i64;
+    WindowVertex {
+        x: snap((c.x / c.w + 1.0) * (0.5 * width)),
+        y: snap((1.0 - c.y / c.w) * (0.5 * height)),
+        z: c.z / c.w,
+        inv_w: 1.0 / c.w,
+    }
+}
+
+/// Twice the signed area in window space (y down): negative for a triangle
+/// that is counter-clockwise in NDC, that is front-facing (SPEC.md).
+#[inline]
+pub fn signed_area2(v: &[WindowVertex; 3]) -> i64 {
+    (v[1].x - v[0].x) * (v[2].y - v[0].y) - (v[2].x - v[0].x) * (v[1].y - v[0].y)
+}
+
+/// One edge a -> b of a triangle whose interior is where the edge function
+/// `E(P) = (Xb - Xa)(Py - Ya) - (Yb - Ya)(Px - Xa)` is positive.
+#[derive(Clone, Copy, Debug)]
+struct Edge {
+    /// dE/dPx = -(Yb - Ya), dE/dPy = Xb - Xa, in sub-pixel units.
+    a: i64,
+    b: i64,
+    xa: i64,
+    ya: i64,
+    /// 0 for a top or left edge, -1 otherwise: a centre with E = 0 is inside
+    /// exactly where E + bias >= 0.
+    bias: i64,
+}
+
+impl Edge {
+    fn new(from: &WindowVertex, to: &WindowVertex) -> Edge {
+        let (dx, dy) = (to.x - from.x, to.y - from.y);
+        Edge { a: -dy, b: dx, xa: from.x, ya: from.y, bias: if is_top_left(dx, dy) { 0 } else { -1 } }
+    }
+}
+
+/// The top-left fill rule, the one place it is decided. With the interior on
+/// the positive side, the interior lies below (+y) a horizontal edge running
+/// +x, the top edge; and to the right of an edge running up the screen (-y),
+/// a left edge.
+#[inline]
+pub fn is_top_left(dx: i64, dy: i64) -> bool {
+    (dy == 0 && dx > 0) || dy < 0
+}
+
+/// floor(n / d) and ceil(n / d) for d > 0.
+#[inline]
+fn floor_div(n: i64, d: i64) -> i64 {
+    n.div_euclid(d)
+}
+#[inline]
+fn ceil_div(n: i64, d: i64) -> i64 {
+    -((-n).div_euclid(d))
+}
+
+/// Exact pixel coverage of a triangle: the rows it touches, and per row the
+/// span of pixel centres inside all three edges.
+#[derive(Clone, Copy, Debug)]
+pub struct Coverage {
+    edges: [Edge; 3],
+    pub first_row: i32,
+    pub last_row: i32,
+    width: i32,
+}
+
+impl Coverage {
+    /// The pixels `[x0, x1)` of row `y` whose centres are covered (possibly empty).
+    #[inline]
+    pub fn span(&self, y: i32) -> (i32, i32) {
+        let py = SUBPIXEL * y as i64 + HALF_PIXEL;
+        let (mut lo, mut hi) = (0i64, self.width as i64 - 1);
+        for e in &self.edges {
+            // E at the centre of pixel x: 256 a x + k >= 0 with
+            let k = e.a * (HALF_PIXEL - e.xa) + e.b * (py - e.ya) + e.bias;
+            let step = SUBPIXEL * e.a;
+            if e.a > 0 {
+                lo = lo.max(ceil_div(-k, step));
+            } else if e.a < 0 {
+                hi = hi.min(floor_div(k, -step));
+            } else if k < 0 {
+                return (0, 0);
+            }
+        }
+        if lo > hi {
+            (0, 0)
+        } else {
+            (lo as i32, hi as i32 + 1)
+        }
+    }
+
+    /// Whether the centre of pixel (x, y) is covered: the same decision as
+    /// `span`, by direct evaluation (tests hold the two to each other).
+    pub fn covers(&self, x: i32, y: i32) -> bool {
+        let (px, py) = (SUBPIXEL * x as i64 + HALF_PIXEL, SUBPIXEL * y as i64 + HALF_PIXEL);
+        self.edges.iter().all(|e| e.a * (px - e.xa) + e.b * (py - e.ya) + e.bias >= 0)
+    }
+}
+
+/// An affine function of the pixel-centre position, relative to an origin.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Plane {
+    pub at_origin: f32,
+    pub dx: f32,
+    pub dy: f32,
+}
+
+impl Plane {
+    #[inline(always)]
+    pub fn at(&self, x: f32, y: f32) -> f32 {
+        self.at_origin + self.dx * x + self.dy * y
+    }
+}
+
+/// Everything the span walker needs of one (sub-)triangle's geometry.
+#[derive(Clone, Copy, Debug)]
+pub struct Setup {
+    pub coverage: Coverage,
+    /// Pixel-space origin of the planes (vertex 0's window position).
+    pub origin: [f32; 2],
+    /// NDC depth, linear in screen space.
+    pub z: Plane,
+    /// `u_i / q` are the perspective-correct barycentric weights of the
+    /// *original* triangle's vertices (SPEC.md: as GL interpolates).
+    pub u: [Plane; 3],
+    pub q: Plane,
+    /// Front-facing (counter-clockwise in NDC).
+    pub front: bool,
+}
+
+/// Set up a triangle from its window vertices and each vertex's barycentric
+/// weights over the original triangle. Returns None where it covers no pixel
+/// centre of the `width` x `rows` region: zero area, culled, or off-screen.
+pub fn setup(v: [WindowVertex; 3], bary: [DVec3; 3], width: i32, height: i32, cull_back: bool) -> Option<Setup> {
+    let area = signed_area2(&v);
+    if area == 0 {
+        return None;
+    }
+    let front = area < 0;
+    if cull_back && !front {
+        return None;
+    }
+    // Order the vertices so that the interior is on the positive side of every edge.
+    let (v, bary) = if area < 0 { ([v[0], v[2], v[1]], [bary[0], bary[2], bary[1]]) } else { (v, bary) };
+    let area = area.abs() as f64;
+    let edges = [Edge::new(&v[1], &v[2]), Edge::new(&v[2], &v[0]), Edge::new(&v[0], &v[1])];
+    let ymin = v.iter().map(|p| p.y).min().unwrap();
+    let ymax = v.iter().map(|p| p.y).max().unwrap();
+    let first_row = ceil_div(ymin - HALF_PIXEL, SUBPIXEL).max(0);
+    let last_row = floor_div(ymax - HALF_PIXEL, SUBPIXEL).min(height as i64 - 1);
+    if first_row > last_row {
+        return None;
+    }
+    let xmin = v.iter().map(|p| p.x).min().unwrap();
+    let xmax = v.iter().map(|p| p.x).max().unwrap();
+    if ceil_div(xmin - HALF_PIXEL, SUBPIXEL) > width as i64 - 1 || floor_div(xmax - HALF_PIXEL, SUBPIXEL) < 0 {
+        return None;
+    }
+    let coverage = Coverage { edges, first_row: first_row as i32, last_row: last_row as i32, width };
+    // Screen-space barycentrics lambda_k = E_k / area: 1 at vertex k, with
+    // per-pixel gradients 256 (a, b) / area (edge k is opposite vertex k).
+    let s = SUBPIXEL as f64;
+    let grad = edges.map(|e| (e.a as f64 * s / area, e.b as f64 * s / area));
+    let plane = |w: [f64; 3]| {
+        // The plane sum_k w_k lambda_k: value w_0 at vertex 0.
+        let dx = w[0] * grad[0].0 + w[1] * grad[1].0 + w[2] * grad[2].0;
+        let dy = w[0] * grad[0].1 + w[1] * grad[1].1 + w[2] * grad[2].1;
+        Plane { at_origin: w[0] as f32, dx: dx as f32, dy: dy as f32 }
+    };
+    let inv_w = [v[0].inv_w, v[1].inv_w, v[2].inv_w];
+    let u = [0, 1, 2].map(|i| plane([bary[0][i] * inv_w[0], bary[1][i] * inv_w[1], bary[2][i] * inv_w[2]]));
+    Some(Setup {
+        coverage,
+        origin: [v[0].x as f32 / s as f32, v[0].y as f32 / s as f32],
+        z: plane([v[0].z, v[1].z, v[2].z]),
+        u,
+        q: plane(inv_w),
+        front,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn wv(x: f64, y: f64) -> WindowVertex {
+        WindowVertex { x: (x * 256.0).round() as i64, y: (y * 256.0).round() as i64, z: 0.0, inv_w: 1.0 }
+    }
+
+    const B: [DVec3; 3] = [DVec3::X, DVec3::Y, DVec3::Z];
+
+    /// Count, per pixel of a `w` x `h` image, how many triangles cover its centre,
+    /// walking spans the way the rasteriser does (and checking `covers` agrees).
+    fn coverage_counts(tris: &[[WindowVertex; 3]], w: i32, h: i32) -> Vec<u32> {
+        let mut count = vec![0u32; (w * h) as usize];
+        for t in tris {
+            let Some(s) = setup(*t, B, w, h, false) else { continue };
+            for y in s.coverage.first_row..=s.coverage.last_row {
+                let (x0, x1) = s.coverage.span(y);
+                for x in 0..w {
+                    assert_eq!(s.coverage.covers(x, y), (x0..x1).contains(&x), "span and direct test disagree at ({x}, {y})");
+                }
+                for x in x0..x1 {
+                    count[(y * w + x) as usize] += 1;
+                }
+            }
+        }
+        count
+    }
+
+    #[test]
+    fn top_left_rule_on_half_integer_grid_covers_each_pixel_once() {
+        // A grid of squares with corners on pixel centres, each split along a
+        // diagonal (alternating direction), so horizontal, vertical and both
+        // diagonal shared edges pass exactly through pixel centres.
+        let (w, h) = (26, 22);
+        let mut tris = Vec::new();
+        for j in 0..4 {
+            for i in 0..4 {
+                let (x0, y0) = (i as f64 * 6.0 + 0.5, j as f64 * 5.0 + 0.5);
+                let (x1, y1) = (x0 + 6.0, y0 + 5.0);
+                let (a, b, c, d) = (wv(x0, y0), wv(x1, y0), wv(x1, y1), wv(x0, y1));
+                if (i + j) % 2 == 0 {
+                    tris.push([a, b, c]);
+                    tris.push([a, c, d]);
+                } else {
+                    tris.push([a, b, d]);
+                    tris.push([b, c, d]);
+                }
+            }
+        }
+        let count = coverage_counts(&tris, w, h);
+        // The union spans x in [0.5, 24.5], y in [0.5, 20.5]: the centres on its left and top
+        // edges (column 0, row 0) are inside, those on its right and bottom edges (column 24,
+        // row 20) are not.
+        for y in 0..h {
+            for x in 0..w {
+                let inside = x < 24 && y < 20;
+                let expect = if inside { 1 } else { 0 };
+                assert_eq!(count[(y * w + x) as usize], expect, "pixel ({x}, {y})");
+            }
+        }
+    }
+
+    #[test]
+    fn fan_around_a_pixel_centre_covers_each_pixel_once() {
+        let (w, h) = (32, 32);
+        let c = (16.5, 16.5);
+        let n = 7;
+        let ring: Vec<(f64, f64)> = (0..n)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / n as f64;
+                // Snap the rim to pixel centres too, so rim edges of many slopes hit centres.
+                ((c.0 + 12.0 * a.cos()).floor() + 0.5, (c.1 + 12.0 * a.sin()).floor() + 0.5)
+            })
+            .collect();
+        let tris: Vec<_> = (0..n).map(|k| [wv(c.0, c.1), wv(ring[k].0, ring[k].1), wv(ring[(k + 1) % n].0, ring[(k + 1) % n].1)]).collect();
+        let count = coverage_counts(&tris, w, h);
+        assert!(count.iter().all(|&c| c <= 1), "a pixel was covered twice");
+        // The fan's centre pixel is covered exactly once (all seven edges meet there).
+        assert_eq!(count[16 * w as usize + 16], 1);
+        // Every pixel strictly inside the rim polygon is covered: compare with a point-in-polygon test.
+        let poly: Vec<_> = ring.iter().map(|p| wv(p.0, p.1)).collect();
+        let whole: Vec<_> = (1..n - 1).map(|k| [poly[0], poly[k], poly[k + 1]]).collect();
+        assert_eq!(count, coverage_counts(&whole, w, h), "the fan and a re-triangulation of its rim cover the same pixels");
+    }
+
+    #[test]
+    fn winding_decides_facing_and_culling() {
+        let ccw_ndc = [wv(1.0, 9.0), wv(9.0, 9.0), wv(1.0, 1.0)]; // y down: counter-clockwise seen with y up
+        let s = setup(ccw_ndc, B, 10, 10, true).expect("front face survives culling");
+        assert!(s.front);
+        let cw = [ccw_ndc[0], ccw_ndc[2], ccw_ndc[1]];
+        assert!(setup(cw, B, 10, 10, true).is_none());
+        assert!(!setup(cw, B, 10, 10, false).unwrap().front);
+        assert!(setup([wv(1.0, 1.0), wv(5.0, 5.0), wv(9.0, 9.0)], B, 10, 10, false).is_none(), "collinear");
+    }
+}

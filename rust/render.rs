@@ -1,0 +1,403 @@
+//! The pipeline: scene and settings in, frame out. Vertices are transformed
+//! once per mesh; triangles are assembled, clipped and set up in parallel
+//! chunks and binned to horizontal screen bands; each band then walks its
+//! triangles in submission order, so the image is the same bit for bit
+//! whatever the thread count.
+
+use crate::camera::Camera;
+use crate::clip::{clip_triangle, outside_frustum, ClipPlanes, ClipVertex, MAX_CLIPPED};
+use crate::error::{Error, Result};
+use crate::frame::Frame;
+use crate::light::{Light, Material};
+use crate::lighting::{Lights, SpecularModel, Viewer};
+use crate::mesh::Mesh;
+use crate::normals::face_normal;
+use crate::raster::scan::{quantise, scan_triangle, Band, PixelShader};
+use crate::raster::setup::{setup, to_window, Setup};
+use crate::shade::{self, Corners, FlatShader, GouraudShader, PhongShader, ShadeContext, ShadingMode, Triangle};
+use crate::vertex::{self, Vertices};
+use glam::{DVec3, DVec4, Vec3};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+
+/// The largest image side, and the most pixels, a render may ask for: a
+/// request beyond them fails at once instead of trying to allocate.
+pub const MAX_DIMENSION: u32 = 16384;
+pub const MAX_PIXELS: u64 = 1 << 27;
+
+/// Rows per screen band, the unit of work of the span walkers.
+const BAND_ROWS: usize = 16;
+/// Triangles per setup job, and setup jobs per batch (batches bound the
+/// memory of set-up triangles, whatever the mesh size).
+const CHUNK: usize = 2048;
+const CHUNKS_PER_BATCH: usize = 32;
+
+/// A mesh placed in a scene, with a material that overrides its own.
+#[derive(Clone, Debug)]
+pub struct SceneItem {
+    pub mesh: Arc<Mesh>,
+    pub material: Option<Material>,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct Scene {
+    pub items: Vec<SceneItem>,
+    pub lights: Vec<Light>,
+    /// Global ambient `La`.
+    pub ambient: Vec3,
+    pub background: Vec3,
+}
+
+#[derive(Clone, Debug)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    pub shading: ShadingMode,
+    pub specular: SpecularModel,
+    /// None: on for perspective cameras, off for orthographic (SPEC.md).
+    pub local_viewer: Option<bool>,
+    pub two_sided: bool,
+    pub cull_back_faces: bool,
+    /// None: all cores.
+    pub threads: Option<usize>,
+    pub linear: bool,
+    pub depth: bool,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            width: 512,
+            height: 512,
+            shading: ShadingMode::Phong,
+            specular: SpecularModel::Blinn,
+            local_viewer: None,
+            two_sided: false,
+            cull_back_faces: false,
+            threads: None,
+            linear: false,
+            depth: false,
+        }
+    }
+}
+
+/// Reject image sizes that are empty or too large to allocate sensibly.
+pub fn check_size(width: u32, height: u32) -> Result<()> {
+    if width == 0 || height == 0 || width > MAX_DIMENSION || height > MAX_DIMENSION || width as u64 * height as u64 > MAX_PIXELS {
+        return Err(Error::Invalid(format!(
+            "image size {width}x{height} is invalid: each side must be 1 to {MAX_DIMENSION} pixels and the total at most {MAX_PIXELS}"
+        )));
+    }
+    Ok(())
+}
+
+/// A rayon pool of `threads` workers (default: all cores), kept for reuse.
+fn thread_pool(threads: Option<usize>) -> Result<Arc<rayon::ThreadPool>> {
+    static POOLS: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(Vec::new());
+    let n = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if n == 0 || n > 1024 {
+        return Err(Error::Invalid(format!("threads must be 1 to 1024, got {n}")));
+    }
+    let mut pools = POOLS.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((_, p)) = pools.iter().find(|(k, _)| *k == n) {
+        return Ok(p.clone());
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .thread_name(|i| format!("raster-{i}"))
+        .build()
+        .map_err(|e| Error::Invalid(format!("could not start {n} threads: {e}")))?;
+    let pool = Arc::new(pool);
+    pools.push((n, pool.clone()));
+    Ok(pool)
+}
+
+/// Render `scene` through `camera`. Setting `cancel` from another thread
+/// stops the render within one batch of triangles, with `Error::Cancelled`.
+pub fn render(scene: &Scene, camera: &Camera, settings: &RenderSettings, cancel: &AtomicBool) -> Result<Frame> {
+    check_size(settings.width, settings.height)?;
+    thread_pool(settings.threads)?.install(|| render_in_pool(scene, camera, settings, cancel))
+}
+
+/// One setup job's output: its triangles, and per band the indices of those that touch it.
+struct ChunkWork {
+    tris: Vec<Triangle>,
+    bins: Vec<Vec<u32>>,
+}
+
+impl ChunkWork {
+    fn push(&mut self, t: Triangle) {
+        let i = self.tris.len() as u32;
+        let (first, last) = (t.setup.coverage.first_row as usize / BAND_ROWS, t.setup.coverage.last_row as usize / BAND_ROWS);
+        for bin in &mut self.bins[first..=last] {
+            bin.push(i);
+        }
+        self.tris.push(t);
+    }
+}
+
+/// What assembling one mesh's triangles reads.
+struct Assembly<'a> {
+    mesh: &'a Mesh,
+    verts: &'a Vertices,
+    ctx: &'a ShadeContext<'a>,
+    mode: ShadingMode,
+    planes: ClipPlanes,
+    settings: &'a RenderSettings,
+    /// The item's material replaces the mesh's own.
+    overridden: bool,
+}
+
+/// Index into the item's material table of triangle `f`'s material.
+fn material_index(mesh: &Mesh, overridden: bool, f: usize) -> u32 {
+    if overridden {
+        0
+    } else {
+        mesh.material_ids[f]
+    }
+}
+
+impl Assembly<'_> {
+
+    /// Assemble triangle `f`: cull what cannot be seen, clip what crosses a
+    /// plane, set up each piece and hand it to `out`.
+    fn triangle(&self, f: usize, out: &mut ChunkWork) {
+        let idx = self.mesh.indices[f].map(|i| i as usize);
+        let clip = idx.map(|i| self.verts.clip[i]);
+        if outside_frustum(&clip) {
+            return;
+        }
+        let positions = idx.map(|i| self.mesh.positions[i]);
+        // SPEC.md: a zero-area triangle is not drawn.
+        let Some(face) = face_normal(positions[0], positions[1], positions[2]) else { return };
+        let material = material_index(self.mesh, self.overridden, f);
+        let gouraud = self.mode == ShadingMode::Gouraud;
+        let corners = Corners {
+            positions,
+            normals: idx.map(|i| self.mesh.normals[i]),
+            face_normal: face,
+            material,
+            colours: idx.map(|i| {
+                (gouraud && self.verts.colour_material[i] == material && self.mesh.normals[i] != Vec3::ZERO).then(|| self.verts.colours[i])
+            }),
+        };
+        let view_depth = idx.map(|i| self.verts.view_depth[i]);
+        let (w, h) = (self.settings.width as i32, self.settings.height as i32);
+        let cull = self.settings.cull_back_faces;
+        let mut emit = |s: Setup| {
+            let (a, b, face_normal) = shade::inputs(self.mode, self.ctx, &corners, s.front);
+            out.push(Triangle { setup: s, a, b, face_normal, view_depth, material });
+        };
+        if let [Some(a), Some(b), Some(c)] = idx.map(|i| self.verts.window[i]) {
+            if let Some(s) = setup([a, b, c], [DVec3::X, DVec3::Y, DVec3::Z], w, h, cull) {
+                emit(s);
+            }
+            return;
+        }
+        let mut poly = [ClipVertex { clip: DVec4::ZERO, bary: DVec3::ZERO }; MAX_CLIPPED];
+        let n = clip_triangle(&self.planes, &clip, &mut poly);
+        for k in 1..n.saturating_sub(1) {
+            let piece = [poly[0], poly[k], poly[k + 1]];
+            let win = piece.map(|v| to_window(v.clip, w as f64, h as f64));
+            if let Some(s) = setup(win, piece.map(|v| v.bary), w, h, cull) {
+                emit(s);
+            }
+        }
+    }
+}
+
+fn scan_bands<S: PixelShader<Triangle>>(bands: &mut [Band], chunks: &[ChunkWork], shader: &S) {
+    bands.par_iter_mut().enumerate().for_each(|(bi, band)| {
+        for work in chunks {
+            for &t in &work.bins[bi] {
+                scan_triangle(&work.tris[t as usize], shader, band);
+            }
+        }
+    });
+}
+
+fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, cancel: &AtomicBool) -> Result<Frame> {
+    let (width, height) = (settings.width as usize, settings.height as usize);
+    let pixels = width * height;
+    let bg = scene.background;
+    let bg8 = [quantise(bg.x), quantise(bg.y), quantise(bg.z)];
+    let mut rgb: Vec<u8> = bg8.iter().copied().cycle().take(3 * pixels).collect();
+    let mut zbuf = vec![1.0f32; pixels];
+    let mut linear: Option<Vec<f32>> = settings.linear.then(|| bg.to_array().iter().copied().cycle().take(3 * pixels).collect());
+    let mut depth: Option<Vec<f32>> = settings.depth.then(|| vec![f32::INFINITY; pixels]);
+    {
+        let rows = BAND_ROWS * width;
+        let mut lin = linear.as_deref_mut().map(|l| l.chunks_mut(3 * rows));
+        let mut dep = depth.as_deref_mut().map(|d| d.chunks_mut(rows));
+        let mut bands: Vec<Band> = rgb
+            .chunks_mut(3 * rows)
+            .zip(zbuf.chunks_mut(rows))
+            .enumerate()
+            .map(|(i, (rgb, zbuf))| Band {
+                y0: i * BAND_ROWS,
+                rows: zbuf.len() / width,
+                width,
+                rgb,
+                zbuf,
+                linear: lin.as_mut().and_then(|it| it.next()),
+                depth: dep.as_mut().and_then(|it| it.next()),
+            })
+            .collect();
+        let lights = Lights { global_ambient: scene.ambient, lights: scene.lights.clone() };
+        let local = settings.local_viewer.unwrap_or(camera.is_perspective());
+        let viewer = if local { Viewer::Local(camera.eye.as_vec3()) } else { Viewer::Infinite(camera.back_axis()) };
+        let view = camera.view();
+        let proj = camera.projection_matrix(width as f64 / height as f64);
+        let planes = ClipPlanes::new(settings.width, settings.height);
+        let mut chunks: Vec<ChunkWork> =
+            (0..CHUNKS_PER_BATCH).map(|_| ChunkWork { tris: Vec::new(), bins: vec![Vec::new(); bands.len()] }).collect();
+        let default_material = [Material::default()];
+        for item in &scene.items {
+            let mesh = &*item.mesh;
+            let materials: &[Material] = match &item.material {
+                Some(m) => std::slice::from_ref(m),
+                None if !mesh.materials.is_empty() => &mesh.materials,
+                None => &default_material,
+            };
+            let ctx = ShadeContext { materials, lights: &lights, model: settings.specular, viewer, two_sided: settings.two_sided };
+            let overridden = item.material.is_some();
+            let mut verts = vertex::transform(mesh, &view, &proj, &planes, settings.width, settings.height);
+            if settings.shading == ShadingMode::Gouraud {
+                vertex::light_vertices(&mut verts, mesh, &ctx, |f| material_index(mesh, overridden, f));
+            }
+            let asm = Assembly { mesh, verts: &verts, ctx: &ctx, mode: settings.shading, planes, settings, overridden };
+            let n = mesh.indices.len();
+            for batch in (0..n).step_by(CHUNK * CHUNKS_PER_BATCH) {
+                if cancel.load(Ordering::Relaxed) {
+                    return Err(Error::Cancelled);
+                }
+                chunks.par_iter_mut().enumerate().for_each(|(ci, work)| {
+                    work.tris.clear();
+                    work.bins.iter_mut().for_each(Vec::clear);
+                    let start = (batch + ci * CHUNK).min(n);
+                    let end = (start + CHUNK).min(n);
+                    for f in start..end {
+                        asm.triangle(f, work);
+                    }
+                });
+                match settings.shading {
+                    ShadingMode::Flat => scan_bands(&mut bands, &chunks, &FlatShader),
+                    ShadingMode::Gouraud => scan_bands(&mut bands, &chunks, &GouraudShader),
+                    ShadingMode::Phong => scan_bands(&mut bands, &chunks, &PhongShader(&ctx)),
+                }
+            }
+        }
+    }
+    Ok(Frame { width: settings.width, height: settings.height, rgb, linear, depth })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::Projection;
+    use crate::light::LightColours;
+
+    fn flat_white() -> Material {
+        Material::new("white", Vec3::ZERO, Vec3::ZERO, Vec3::ZERO, Vec3::ONE, 0.0).unwrap()
+    }
+
+    fn scene_of(mesh: Mesh) -> Scene {
+        Scene { items: vec![SceneItem { mesh: Arc::new(mesh), material: Some(flat_white()) }], ..Default::default() }
+    }
+
+    fn settings(w: u32, h: u32) -> RenderSettings {
+        RenderSettings { width: w, height: h, shading: ShadingMode::Flat, depth: true, ..Default::default() }
+    }
+
+    fn camera(eye: DVec3, target: DVec3, fov: f64, near: f64) -> Camera {
+        Camera::new(eye, target, DVec3::Y, Projection::Perspective { fov_y: fov }, near, 100.0).unwrap()
+    }
+
+    #[test]
+    fn perspective_correct_depth_on_a_slanted_plane_matches_the_ray() {
+        // A large plane tilted 80 degrees away from the viewer: screen-linear
+        // interpolation would be badly wrong here.
+        let tilt = 80f32.to_radians();
+        let (s, c) = (tilt.sin(), tilt.cos());
+        let corner = |u: f32, v: f32| Vec3::new(u, v * c, -v * s);
+        let p = vec![corner(-2.0, -0.5), corner(2.0, -0.5), corner(2.0, 30.0), corner(-2.0, 30.0)];
+        let mesh = Mesh::new(p, vec![[0, 1, 2], [0, 2, 3]], None, None).unwrap();
+        let cam = camera(DVec3::new(0.0, 0.5, 3.0), DVec3::new(0.0, 0.5, 0.0), 60.0, 0.1);
+        let (w, h) = (64u32, 64u32);
+        let f = render(&scene_of(mesh), &cam, &settings(w, h), &AtomicBool::new(false)).unwrap();
+        let depth = f.depth.unwrap();
+        let normal = Vec3::new(0.0, s, c).as_dvec3();
+        let (mut checked, mut worst, mut sum) = (0, 0.0f64, 0.0f64);
+        for y in 0..h {
+            for x in 0..w {
+                let d = depth[(y * w + x) as usize];
+                if !d.is_finite() {
+                    continue;
+                }
+                // The ray through the pixel centre in view space, scaled to unit -z.
+                let half = (30f64).to_radians().tan();
+                let dir_view = DVec3::new(((x as f64 + 0.5) / w as f64 * 2.0 - 1.0) * half, (1.0 - (y as f64 + 0.5) / h as f64 * 2.0) * half, -1.0);
+                let inv_view = cam.view().inverse();
+                let dir = inv_view.transform_vector3(dir_view);
+                let t = -(cam.eye.dot(normal)) / dir.dot(normal);
+                let err = ((d as f64) - t).abs() / t;
+                worst = worst.max(err);
+                sum += err;
+                checked += 1;
+            }
+        }
+        assert!(checked > 500, "{checked}");
+        // The vertices are snapped to 1/256 pixel, which moves the rasterised
+        // plane: on this slant depth changes by up to ~20% a pixel, so 1/512
+        // pixel is up to 4e-4 relative. Screen-linear interpolation would be
+        // off by tens of percent in the far half.
+        let mean = sum / checked as f64;
+        assert!(worst < 1e-3 && mean < 1e-4, "relative depth error: worst {worst}, mean {mean}");
+    }
+
+    #[test]
+    fn near_plane_clipping_draws_nothing_from_behind() {
+        // A triangle running from in front of the camera to far behind it.
+        let p = vec![Vec3::new(-1.0, -0.2, -2.0), Vec3::new(1.0, -0.2, -2.0), Vec3::new(0.0, -0.2, 50.0)];
+        let mesh = Mesh::new(p, vec![[0, 1, 2]], None, None).unwrap();
+        let cam = camera(DVec3::ZERO, DVec3::new(0.0, 0.0, -1.0), 90.0, 0.5);
+        let f = render(&scene_of(mesh), &cam, &settings(32, 32), &AtomicBool::new(false)).unwrap();
+        let depth = f.depth.unwrap();
+        // y = -0.2 below the eye: everything drawn is in the lower half, and at depth >= near.
+        for (i, d) in depth.iter().enumerate() {
+            if d.is_finite() {
+                assert!(i / 32 >= 16, "pixel {i} drawn in the upper half");
+                assert!(*d >= 0.5 - 1e-4, "depth {d} is before the near plane");
+            }
+        }
+        assert!(depth.iter().filter(|d| d.is_finite()).count() > 50);
+    }
+
+    #[test]
+    fn same_image_for_any_thread_count() {
+        let mesh = crate::shapes::uv_sphere(1.0, 48, 24).unwrap();
+        let mut scene = scene_of(mesh);
+        scene.items[0].material = None;
+        scene.lights.push(Light::directional(Vec3::new(-1.0, -1.0, -1.0), LightColours { ambient: Vec3::ZERO, diffuse: Vec3::ONE, specular: Vec3::ONE }).unwrap());
+        let cam = camera(DVec3::new(0.0, 0.0, 3.0), DVec3::ZERO, 45.0, 0.1);
+        let mut s = RenderSettings { width: 97, height: 71, linear: true, depth: true, ..Default::default() };
+        s.threads = Some(1);
+        let one = render(&scene, &cam, &s, &AtomicBool::new(false)).unwrap();
+        s.threads = Some(3);
+        let three = render(&scene, &cam, &s, &AtomicBool::new(false)).unwrap();
+        assert_eq!(one.rgb, three.rgb);
+        assert_eq!(one.linear, three.linear);
+        assert_eq!(one.depth.unwrap().iter().map(|d| d.to_bits()).collect::<Vec<_>>(), three.depth.unwrap().iter().map(|d| d.to_bits()).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn sizes_and_cancel_are_checked() {
+        assert!(check_size(0, 10).is_err());
+        assert!(check_size(100_000, 100_000).is_err());
+        assert!(check_size(1920, 1080).is_ok());
+        let scene = scene_of(crate::shapes::cube(1.0).unwrap());
+        let cam = camera(DVec3::new(0.0, 0.0, 3.0), DVec3::ZERO, 45.0, 0.1);
+        assert_eq!(render(&scene, &cam, &settings(8, 8), &AtomicBool::new(true)).unwrap_err(), Error::Cancelled);
+    }
+}

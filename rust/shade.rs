@@ -1,0 +1,143 @@
+//! The three shading modes of SPEC.md 'Shading modes', over the one lighting
+//! function: what each mode precomputes per vertex or per triangle, and what
+//! it computes per pixel.
+
+use crate::light::Material;
+use crate::lighting::{shade_point, Lights, SpecularModel, Viewer};
+use crate::raster::scan::{PixelShader, Shaded};
+use crate::raster::setup::Setup;
+use glam::Vec3;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ShadingMode {
+    /// One colour per triangle, lit at the centroid with the face normal.
+    Flat,
+    /// Lit per vertex, colours interpolated.
+    Gouraud,
+    /// Normals and positions interpolated, lit per pixel.
+    Phong,
+}
+
+/// Everything lighting needs that is fixed for a whole mesh.
+pub struct ShadeContext<'a> {
+    pub materials: &'a [Material],
+    pub lights: &'a Lights,
+    pub model: SpecularModel,
+    pub viewer: Viewer,
+    pub two_sided: bool,
+}
+
+impl ShadeContext<'_> {
+    /// The unclamped colour of material `m` at `p` with unit normal `n`.
+    #[inline]
+    pub fn light(&self, m: u32, p: Vec3, n: Vec3) -> Vec3 {
+        shade_point(&self.materials[m as usize], self.lights, self.model, p, n, self.viewer.at(p))
+    }
+}
+
+/// A set-up triangle with its shading inputs, laid out for the pixel loop.
+#[derive(Clone, Copy, Debug)]
+pub struct Triangle {
+    pub setup: Setup,
+    /// Flat: [clamped colour, _, _]; Gouraud: clamped vertex colours;
+    /// Phong: world positions.
+    pub a: [Vec3; 3],
+    /// Flat: [linear colour, _, _]; Gouraud: linear vertex colours;
+    /// Phong: unit vertex normals, flipped where a back face is lit two-sided.
+    pub b: [Vec3; 3],
+    /// The face normal (flipped likewise): Phong's fallback.
+    pub face_normal: Vec3,
+    pub view_depth: [f32; 3],
+    pub material: u32,
+}
+
+impl Shaded for Triangle {
+    #[inline(always)]
+    fn setup(&self) -> &Setup {
+        &self.setup
+    }
+    #[inline(always)]
+    fn view_depth(&self) -> [f32; 3] {
+        self.view_depth
+    }
+}
+
+/// The original triangle as shading sees it.
+pub struct Corners {
+    pub positions: [Vec3; 3],
+    /// Vertex normals; `Vec3::ZERO` where the vertex falls back to the face normal.
+    pub normals: [Vec3; 3],
+    pub face_normal: Vec3,
+    pub material: u32,
+    /// Gouraud: the vertex colours computed in the vertex stage (front and back),
+    /// None for a corner that must be lit here (its normal falls back, or the
+    /// vertex was lit with another material).
+    pub colours: [Option<(Vec3, Vec3)>; 3],
+}
+
+fn clamp01(c: Vec3) -> Vec3 {
+    c.clamp(Vec3::ZERO, Vec3::ONE)
+}
+
+/// The shading inputs (a, b, face normal) of a triangle for `mode`, lit from
+/// the front or, where two-sided lighting applies to a back face, from behind.
+pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool) -> ([Vec3; 3], [Vec3; 3], Vec3) {
+    let flip = if front || !ctx.two_sided { 1.0 } else { -1.0 };
+    let face = t.face_normal * flip;
+    let normal = |k: usize| if t.normals[k] == Vec3::ZERO { face } else { t.normals[k] * flip };
+    match mode {
+        ShadingMode::Flat => {
+            let centroid = (t.positions[0] + t.positions[1] + t.positions[2]) / 3.0;
+            let c = ctx.light(t.material, centroid, face);
+            ([clamp01(c); 3], [c; 3], face)
+        }
+        ShadingMode::Gouraud => {
+            let c = [0, 1, 2].map(|k| match t.colours[k] {
+                Some((f, b)) => if flip > 0.0 { f } else { b },
+                None => ctx.light(t.material, t.positions[k], normal(k)),
+            });
+            // SPEC.md: each vertex colour is clamped before interpolating, as GL does.
+            (c.map(clamp01), c, face)
+        }
+        ShadingMode::Phong => (t.positions, [0, 1, 2].map(normal), face),
+    }
+}
+
+pub struct FlatShader;
+pub struct GouraudShader;
+pub struct PhongShader<'a>(pub &'a ShadeContext<'a>);
+
+impl PixelShader<Triangle> for FlatShader {
+    #[inline(always)]
+    fn shade(&self, t: &Triangle, _: [f32; 3]) -> (Vec3, Vec3) {
+        (t.b[0], t.a[0])
+    }
+}
+
+#[inline(always)]
+fn mix(v: &[Vec3; 3], b: [f32; 3]) -> Vec3 {
+    v[0] * b[0] + v[1] * b[1] + v[2] * b[2]
+}
+
+impl PixelShader<Triangle> for GouraudShader {
+    #[inline(always)]
+    fn shade(&self, t: &Triangle, b: [f32; 3]) -> (Vec3, Vec3) {
+        (mix(&t.b, b), mix(&t.a, b))
+    }
+}
+
+/// Below this squared length an interpolated normal is treated as zero
+/// (SPEC.md: it falls back to the face normal).
+const MIN_NORMAL_LENGTH2: f32 = 1e-12;
+
+impl PixelShader<Triangle> for PhongShader<'_> {
+    #[inline(always)]
+    fn shade(&self, t: &Triangle, b: [f32; 3]) -> (Vec3, Vec3) {
+        let p = mix(&t.a, b);
+        let n = mix(&t.b, b);
+        let len2 = n.length_squared();
+        let n = if len2 > MIN_NORMAL_LENGTH2 && len2.is_finite() { n / len2.sqrt() } else { t.face_normal };
+        let c = self.0.light(t.material, p, n);
+        (c, clamp01(c))
+    }
+}

@@ -1,0 +1,77 @@
+//! The vertex stage: each vertex transformed once to clip and window space,
+//! and for Gouraud, lit once (front and, for two-sided lighting, back).
+
+use crate::clip::ClipPlanes;
+use crate::mesh::Mesh;
+use crate::raster::setup::{to_window, WindowVertex};
+use crate::shade::ShadeContext;
+use glam::{DMat4, DVec4, Vec3};
+use rayon::prelude::*;
+
+pub struct Vertices {
+    pub clip: Vec<DVec4>,
+    /// Window position where the vertex is inside every clip plane (the fast
+    /// path: triangles of three such vertices need no clipping).
+    pub window: Vec<Option<WindowVertex>>,
+    /// Distance along the camera's view axis, `-z_view`.
+    pub view_depth: Vec<f32>,
+    /// Gouraud only: (front, back) colour per vertex, and the material it was lit with.
+    pub colours: Vec<(Vec3, Vec3)>,
+    pub colour_material: Vec<u32>,
+}
+
+/// Below this many vertices the stage runs on the calling thread.
+const PARALLEL_MIN: usize = 4096;
+
+pub fn transform(mesh: &Mesh, view: &DMat4, proj: &DMat4, planes: &ClipPlanes, width: u32, height: u32) -> Vertices {
+    let map = |p: &Vec3| {
+        let v = *view * p.as_dvec3().extend(1.0);
+        let c = *proj * v;
+        let w = planes.inside(c).then(|| to_window(c, width as f64, height as f64));
+        (c, w, -v.z as f32)
+    };
+    let out: Vec<_> = if mesh.positions.len() >= PARALLEL_MIN {
+        mesh.positions.par_iter().map(map).collect()
+    } else {
+        mesh.positions.iter().map(map).collect()
+    };
+    let mut vs = Vertices {
+        clip: Vec::with_capacity(out.len()),
+        window: Vec::with_capacity(out.len()),
+        view_depth: Vec::with_capacity(out.len()),
+        colours: Vec::new(),
+        colour_material: Vec::new(),
+    };
+    for (c, w, d) in out {
+        vs.clip.push(c);
+        vs.window.push(w);
+        vs.view_depth.push(d);
+    }
+    vs
+}
+
+/// Gouraud's per-vertex lighting. A vertex is lit with the material of the
+/// first triangle that uses it; triangles of another material (and corners
+/// whose normal falls back to the face normal) are lit per corner at setup.
+pub fn light_vertices(vs: &mut Vertices, mesh: &Mesh, ctx: &ShadeContext, material_of: impl Fn(usize) -> u32) {
+    let mut material = vec![u32::MAX; mesh.positions.len()];
+    for (f, t) in mesh.indices.iter().enumerate() {
+        for &v in t {
+            if material[v as usize] == u32::MAX {
+                material[v as usize] = material_of(f);
+            }
+        }
+    }
+    let light = |i: usize| {
+        let (m, p, n) = (material[i], mesh.positions[i], mesh.normals[i]);
+        if m == u32::MAX || n == Vec3::ZERO {
+            return (Vec3::ZERO, Vec3::ZERO);
+        }
+        let front = ctx.light(m, p, n);
+        let back = if ctx.two_sided { ctx.light(m, p, -n) } else { front };
+        (front, back)
+    };
+    let n = mesh.positions.len();
+    vs.colours = if n >= PARALLEL_MIN { (0..n).into_par_iter().map(light).collect() } else { (0..n).map(light).collect() };
+    vs.colour_material = material;
+}
