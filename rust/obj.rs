@@ -118,6 +118,24 @@ fn inside_folder(dir: &Path, p: &Path) -> bool {
             .is_some_and(|(f, d)| f.starts_with(d))
 }
 
+/// The MTL text without its statements whose numbers do not parse, and
+/// those statements with their line numbers.
+fn drop_malformed_mtl_lines(text: &str) -> (String, Vec<(usize, &str)>) {
+    let mut kept = String::with_capacity(text.len());
+    let mut dropped = Vec::new();
+    for (no, line) in text.lines().enumerate() {
+        let mut words = line.split_whitespace();
+        let numeric = matches!(words.next(), Some("Ka" | "Kd" | "Ks" | "Ke" | "Tf" | "Ns" | "Ni" | "d" | "Tr" | "illum"));
+        if numeric && words.any(|w| w.parse::<f32>().is_err()) {
+            dropped.push((no + 1, line));
+        } else {
+            kept.push_str(line);
+            kept.push('\n');
+        }
+    }
+    (kept, dropped)
+}
+
 /// MTL colours and glossiness to a Material; SPEC.md's colours are used as
 /// given. Missing values: Kd 0.8, Ka = Kd, Ks 0, Ke 0, Ns 32.
 fn material_from_mtl(m: &tobj::Material) -> std::result::Result<Material, String> {
@@ -153,7 +171,16 @@ pub fn load_obj(path: &Path, options: &ObjOptions) -> Result<Loaded> {
                 return Err(tobj::LoadError::OpenFileFailed);
             }
         };
-        tobj::load_mtl_buf(&mut Cursor::new(text.as_bytes())).inspect_err(|e| warn(format!("malformed material library {}: {e}", full.display())))
+        if let Ok(parsed) = tobj::load_mtl_buf(&mut Cursor::new(text.as_bytes())) {
+            return Ok(parsed);
+        }
+        // tobj rejects a whole library for one bad number (the sports car's
+        // `Ka 0 0 0c`): drop the malformed lines, say which, and parse the rest.
+        let (kept, dropped) = drop_malformed_mtl_lines(&text);
+        for (no, line) in &dropped {
+            warnings.borrow_mut().push(format!("{}: line {no}: malformed '{}' ignored", full.display(), line.trim()));
+        }
+        tobj::load_mtl_buf(&mut Cursor::new(kept.as_bytes())).inspect_err(|e| warn(format!("malformed material library {}: {e}", full.display())))
     };
     let opts = tobj::LoadOptions { triangulate: false, single_index: true, ignore_points: true, ignore_lines: true, ..Default::default() };
     let parsed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| tobj::load_obj_buf(&mut Cursor::new(text.as_bytes()), &opts, load_mtl)));
@@ -279,6 +306,11 @@ mod tests {
         assert!(l.warnings[0].contains("nothere.mtl"));
         let l = load_obj(&write("o.obj", format!("mtllib ../../etc/passwd\n{TRI}f 1 2 3\n").as_bytes()), &ObjOptions::default()).unwrap();
         assert!(l.warnings[0].contains("outside the OBJ's folder"), "{:?}", l.warnings);
+        write("typo.mtl", b"newmtl a\nKa 0 0 0c\nKd 0 1 0\nnewmtl b\nKd 0 0 1\n");
+        let l = load_obj(&write("t.obj", format!("mtllib typo.mtl\n{TRI}usemtl b\nf 1 2 3\n").as_bytes()), &ObjOptions::default()).unwrap();
+        assert_eq!(l.mesh.materials.len(), 2, "the library survives one malformed line");
+        assert!(l.warnings.len() == 1 && l.warnings[0].contains("line 2: malformed 'Ka 0 0 0c'"), "{:?}", l.warnings);
+        assert_eq!(l.mesh.materials[l.mesh.material_ids[0] as usize].kd, Vec3::Z);
         write("good.mtl", b"newmtl red\nKd 1 0 0\nKs 0.5 0.5 0.5\nNs 50\n");
         let l = load_obj(&write("g.obj", format!("mtllib good.mtl\n{TRI}usemtl red\nf 1 2 3\n").as_bytes()), &ObjOptions::default()).unwrap();
         assert!(l.warnings.is_empty(), "{:?}", l.warnings);

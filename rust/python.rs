@@ -808,7 +808,8 @@ impl PyFrame {
         save_png(py, path, self.rgb.bind(py).readonly())
     }
     fn __repr__(&self, py: Python<'_>) -> String {
-        format!("Frame(width={}, height={}, linear={}, depth={})", self.width(py), self.height(py), self.linear.is_some(), self.depth.is_some())
+        let py_bool = |b: bool| if b { "True" } else { "False" };
+        format!("Frame(width={}, height={}, linear={}, depth={})", self.width(py), self.height(py), py_bool(self.linear.is_some()), py_bool(self.depth.is_some()))
     }
 }
 
