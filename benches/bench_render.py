@@ -6,7 +6,7 @@ Usage::
     python benches/bench_render.py                 # full run, writes docs/benchmarks.md
     python benches/bench_render.py --quick         # smoke test: smallest sphere + bunny, 512x512, 3 runs
     python benches/bench_render.py --out FILE.md   # write the report somewhere else
-    python benches/bench_render.py --runs 9 --warmup 2
+    python benches/bench_render.py --runs 9 --warmup 2 --json raw.json
 
 For every mesh (three procedural UV spheres, and the Stanford bunny and the
 armadillo from ``../shared/models`` when present) it renders one default
@@ -270,18 +270,20 @@ def run_child(key: str, args: argparse.Namespace, resolutions: List[Tuple[int, i
 
 def render_table(results: List[Dict[str, Any]], cores: int) -> str:
     lines = [
-        "| mesh | triangles | resolution | threads | " + " | ".join(SHADINGS) + " |",
-        "|---|---:|---|---|" + "---:|" * len(SHADINGS),
+        "| mesh | triangles | resolution | covered | threads | " + " | ".join(SHADINGS) + " |",
+        "|---|---:|---|---:|---|" + "---:|" * len(SHADINGS),
     ]
     for r in results:
         label = MESHES[r["key"]][0]
         groups: Dict[Tuple[str, Any], Dict[str, List[float]]] = {}
+        covered: Dict[str, float] = {}
         for row in r["renders"]:
             groups.setdefault((row["res"], row["threads"]), {})[row["shading"]] = row["ms"]
+            covered[row["res"]] = row["coverage"]
         for (res, threads), by_shading in groups.items():
             t = f"all ({cores})" if threads is None else str(threads)
             cells = [fmt_ms(by_shading[s]) if s in by_shading else "" for s in SHADINGS]
-            lines.append(f"| {label} | {r['triangles']:,} | {res} | {t} | " + " | ".join(cells) + " |")
+            lines.append(f"| {label} | {r['triangles']:,} | {res} | {covered[res]:.0%} | {t} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -310,7 +312,7 @@ def memory_table(results: List[Dict[str, Any]], resolutions: List[Tuple[int, int
     lines = [
         "| mesh | triangles | vertices | RSS after import | RSS after mesh | "
         + " | ".join(f"peak through {c}" for c in res_cols)
-        + " | peak (whole run) |",
+        + " | peak incl. `threads=1` rows |",
         "|---|---:|---:|---:|---:|" + "---:|" * len(res_cols) + "---:|",
     ]
     for r in results:
@@ -335,7 +337,7 @@ def load_table(results: List[Dict[str, Any]]) -> str:
         else:
             how = "`Mesh.uv_sphere`"
             size = "–"
-        lines.append(f"| {label} | {how} | {size} | {r['build_first_ms']:.1f} | {fmt_ms(r['build_ms'])} |")
+        lines.append(f"| {label} | {how} | {size} | {r['build_first_ms']:.{2 if r['build_first_ms'] < 10 else 1}f} | {fmt_ms(r['build_ms'])} |")
     return "\n".join(lines)
 
 
@@ -345,6 +347,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument("--out", default=str(REPO / "docs" / "benchmarks.md"), help="Markdown report to write (default: docs/benchmarks.md)")
     parser.add_argument("--runs", type=int, default=None, help="timed runs per measurement (default 7; 3 with --quick)")
     parser.add_argument("--warmup", type=int, default=None, help="untimed warm-up runs per measurement (default 2; 1 with --quick)")
+    parser.add_argument("--json", metavar="PATH", help="also write every raw timing and memory figure to PATH as JSON")
     # Internal: measure a single mesh in this process and print JSON.
     parser.add_argument("--one", choices=sorted(MESHES), help=argparse.SUPPRESS)
     parser.add_argument("--res", help=argparse.SUPPRESS)
@@ -447,11 +450,12 @@ def main(argv: Optional[List[str]] = None) -> int:
         " and up axes), and renders it in each shading mode. A timed run is one"
         " `np.asarray(scene.render(camera, w, h, shading=..., threads=...))` call, timed with"
         " `time.perf_counter_ns` with Python's garbage collector off; every cell is preceded by"
-        f" {args.warmup} untimed warm-up render(s) (the first of which also checks the picture is not empty)"
+        f" {args.warmup} untimed warm-up render(s) (the first of which also counts the non-background pixels, the `covered` column)"
         f" and reports the median, minimum and maximum of {args.runs} timed runs. `threads` is left at its"
         f" default (all {cores} usable cores) except in the rows marked `1`. Peak memory is the child's"
         " `ru_maxrss`, read after the mesh is loaded and after each resolution's default-thread renders, so"
-        " it includes the Python interpreter, NumPy and raster themselves (the `RSS after import` column)."
+        " it includes the Python interpreter, NumPy and raster themselves (the `RSS after import` column);"
+        " the last column also covers the `threads=1` renders, which start a second thread pool."
         " Load time is `Mesh.from_obj` (or `Mesh.uv_sphere`) timed once as the first thing in the fresh"
         " process (the file is likely in the OS page cache) and then repeated like the renders, after the"
         " memory figures were taken. The machine was not otherwise reserved, so other load shows up as"
@@ -459,6 +463,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         "",
     ]
     report = "\n".join(parts)
+
+    if args.json:
+        meta = {"command": command, "started": started.isoformat(), "cores": cores, "runs": args.runs, "warmup": args.warmup}
+        Path(args.json).write_text(json.dumps({"meta": meta, "results": results, "skipped": skipped}, indent=1), encoding="utf-8")
 
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

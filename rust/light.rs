@@ -88,6 +88,10 @@ impl Attenuation {
     }
 }
 
+/// The smallest attenuation denominator used: tiny coefficients at a tiny
+/// distance would otherwise underflow to 0 and make the light infinite.
+pub const MIN_ATTENUATION_DENOMINATOR: f32 = 1e-30;
+
 /// SPEC.md 'Lighting': `A = 1 / (c + l d + q d^2)`, zero beyond the range.
 /// `d` is already clamped to at least 1e-6 by the caller where it is zero.
 #[inline]
@@ -95,7 +99,7 @@ pub fn attenuation(att: &Attenuation, range: f32, d: f32) -> f32 {
     if d > range {
         return 0.0;
     }
-    1.0 / (att.constant + d * (att.linear + d * att.quadratic))
+    1.0 / (att.constant + d * (att.linear + d * att.quadratic)).max(MIN_ATTENUATION_DENOMINATOR)
 }
 
 /// SPEC.md 'Lighting', Direct3D's spotlight factor. `rho = dot(-L, spot_direction)`;
@@ -241,6 +245,8 @@ mod tests {
         assert!((attenuation(&a, f32::INFINITY, 2.0) - 1.0 / 3.0).abs() < 1e-7);
         assert_eq!(attenuation(&a, 1.5, 2.0), 0.0);
         assert!(Attenuation::new(0.0, 0.0, 0.0).is_err());
+        let tiny = Attenuation::new(0.0, 0.0, 1e-30).unwrap();
+        assert!(attenuation(&tiny, f32::INFINITY, 1e-6).is_finite());
     }
 
     #[test]

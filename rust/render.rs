@@ -12,7 +12,7 @@ use crate::light::{Light, Material};
 use crate::lighting::{Lights, SpecularModel, Viewer};
 use crate::mesh::Mesh;
 use crate::normals::face_normal;
-use crate::raster::scan::{quantise, scan_triangle, Band, PixelShader};
+use crate::raster::scan::{scan_triangle, Band, PixelShader};
 use crate::raster::setup::{setup, to_window, Setup};
 use crate::shade::{self, Corners, FlatShader, GouraudShader, PhongShader, ShadeContext, ShadingMode, Triangle};
 use crate::vertex::{self, Vertices};
@@ -207,10 +207,16 @@ impl Assembly<'_> {
     }
 }
 
-fn scan_bands<S: PixelShader<Triangle>>(bands: &mut [Band], chunks: &[ChunkWork], shader: &S) {
+/// Triangles a band walks between looks at the cancel flag.
+const CANCEL_EVERY: usize = 64;
+
+fn scan_bands<S: PixelShader<Triangle>>(bands: &mut [Band], chunks: &[ChunkWork], shader: &S, cancel: &AtomicBool) {
     bands.par_iter_mut().enumerate().for_each(|(bi, band)| {
         for work in chunks {
-            for &t in &work.bins[bi] {
+            for (k, &t) in work.bins[bi].iter().enumerate() {
+                if k % CANCEL_EVERY == 0 && cancel.load(Ordering::Relaxed) {
+                    return;
+                }
                 scan_triangle(&work.tris[t as usize], shader, band);
             }
         }
@@ -220,12 +226,11 @@ fn scan_bands<S: PixelShader<Triangle>>(bands: &mut [Band], chunks: &[ChunkWork]
 fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, cancel: &AtomicBool) -> Result<Frame> {
     let (width, height) = (settings.width as usize, settings.height as usize);
     let pixels = width * height;
-    let bg = scene.background;
-    let bg8 = [quantise(bg.x), quantise(bg.y), quantise(bg.z)];
-    let mut rgb: Vec<u8> = bg8.iter().copied().cycle().take(3 * pixels).collect();
-    let mut zbuf = vec![1.0f32; pixels];
-    let mut linear: Option<Vec<f32>> = settings.linear.then(|| bg.to_array().iter().copied().cycle().take(3 * pixels).collect());
-    let mut depth: Option<Vec<f32>> = settings.depth.then(|| vec![f32::INFINITY; pixels]);
+    // Zeroed allocations are cheap (fresh pages); the bands clear them in parallel.
+    let mut rgb = vec![0u8; 3 * pixels];
+    let mut zbuf = vec![0f32; pixels];
+    let mut linear = settings.linear.then(|| vec![0f32; 3 * pixels]);
+    let mut depth = settings.depth.then(|| vec![0f32; pixels]);
     {
         let rows = BAND_ROWS * width;
         let mut lin = linear.as_deref_mut().map(|l| l.chunks_mut(3 * rows));
@@ -244,6 +249,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                 depth: dep.as_mut().and_then(|it| it.next()),
             })
             .collect();
+        bands.par_iter_mut().for_each(|b| b.clear(scene.background));
         let lights = Lights { global_ambient: scene.ambient, lights: scene.lights.clone() };
         let local = settings.local_viewer.unwrap_or(camera.is_perspective());
         let viewer = if local { Viewer::Local(camera.eye.as_vec3()) } else { Viewer::Infinite(camera.back_axis()) };
@@ -282,12 +288,16 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                     }
                 });
                 match settings.shading {
-                    ShadingMode::Flat => scan_bands(&mut bands, &chunks, &FlatShader),
-                    ShadingMode::Gouraud => scan_bands(&mut bands, &chunks, &GouraudShader),
-                    ShadingMode::Phong => scan_bands(&mut bands, &chunks, &PhongShader(&ctx)),
+                    ShadingMode::Flat => scan_bands(&mut bands, &chunks, &FlatShader, cancel),
+                    ShadingMode::Gouraud => scan_bands(&mut bands, &chunks, &GouraudShader, cancel),
+                    ShadingMode::Phong => scan_bands(&mut bands, &chunks, &PhongShader(&ctx), cancel),
                 }
             }
         }
+    }
+    // A band may have stopped early on the flag: never return a partial image.
+    if cancel.load(Ordering::Relaxed) {
+        return Err(Error::Cancelled);
     }
     Ok(Frame { width: settings.width, height: settings.height, rgb, linear, depth })
 }
@@ -389,6 +399,70 @@ mod tests {
         assert_eq!(one.rgb, three.rgb);
         assert_eq!(one.linear, three.linear);
         assert_eq!(one.depth.unwrap().iter().map(|d| d.to_bits()).collect::<Vec<_>>(), three.depth.unwrap().iter().map(|d| d.to_bits()).collect::<Vec<_>>());
+    }
+
+    /// How many set-up triangles cover each pixel centre, through the real
+    /// vertex stage, clipping and setup (shading aside).
+    fn coverage_counts(mesh: &Mesh, cam: &Camera, w: u32, h: u32, cull: bool) -> Vec<u8> {
+        let settings = RenderSettings { width: w, height: h, cull_back_faces: cull, shading: ShadingMode::Flat, ..Default::default() };
+        let planes = ClipPlanes::new(w, h);
+        let verts = vertex::transform(mesh, &cam.view(), &cam.projection_matrix(w as f64 / h as f64), &planes, w, h);
+        let lights = Lights::default();
+        let materials = [Material::default()];
+        let ctx = ShadeContext { materials: &materials, lights: &lights, model: SpecularModel::Blinn, viewer: Viewer::Infinite(Vec3::Z), two_sided: false };
+        let asm = Assembly { mesh, verts: &verts, ctx: &ctx, mode: ShadingMode::Flat, planes, settings: &settings, overridden: true };
+        let mut work = ChunkWork { tris: Vec::new(), bins: vec![Vec::new(); (h as usize).div_ceil(BAND_ROWS)] };
+        for f in 0..mesh.indices.len() {
+            asm.triangle(f, &mut work);
+        }
+        let mut count = vec![0u8; (w * h) as usize];
+        for t in &work.tris {
+            let c = &t.setup.coverage;
+            for y in c.first_row..=c.last_row {
+                let (x0, x1) = c.span(y);
+                for x in x0..x1 {
+                    count[(y as u32 * w + x as u32) as usize] += 1;
+                }
+            }
+        }
+        count
+    }
+
+    #[test]
+    fn closed_meshes_are_watertight() {
+        // Along any ray, a closed surface is entered as often as it is left: so
+        // with the fill rule right, the front faces cover each pixel exactly half
+        // as often as all faces, with no cracks (0 front, 2 all) or double hits.
+        let cases = [
+            (crate::shapes::uv_sphere(1.0, 40, 20).unwrap(), DVec3::new(0.3, 0.2, 3.0)),
+            (crate::shapes::torus(1.0, 0.4, 48, 24).unwrap(), DVec3::new(0.0, 2.5, 2.0)),
+            (crate::shapes::cube(1.5).unwrap(), DVec3::new(2.0, 1.5, 2.5)),
+        ];
+        for (k, (mesh, eye)) in cases.iter().enumerate() {
+            let cam = camera(*eye, DVec3::ZERO, 50.0, 0.1);
+            let (w, h) = (120, 90);
+            let all = coverage_counts(mesh, &cam, w, h, false);
+            let front = coverage_counts(mesh, &cam, w, h, true);
+            let covered = front.iter().filter(|&&c| c > 0).count();
+            assert!(covered > 500, "case {k}: only {covered} pixels covered");
+            for i in 0..all.len() {
+                assert_eq!(all[i], 2 * front[i], "case {k}: pixel ({}, {}) covered {} times by all faces, {} by front faces", i as u32 % w, i as u32 / w, all[i], front[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn inside_a_closed_mesh_every_pixel_is_covered_once() {
+        // From just inside a sphere every ray leaves it exactly once; the faces
+        // around the eye cross the near plane, so their clipped pieces must tile too.
+        let mesh = crate::shapes::uv_sphere(1.0, 40, 20).unwrap();
+        for target in [DVec3::ZERO, DVec3::new(0.7, 0.3, 0.0)] {
+            let cam = camera(DVec3::new(0.0, 0.0, 0.95), target, 100.0, 0.02);
+            let all = coverage_counts(&mesh, &cam, 80, 60, false);
+            assert!(all.iter().all(|&c| c == 1), "counts seen: {:?}", (0..=3).map(|v| all.iter().filter(|&&c| c == v).count()).collect::<Vec<_>>());
+            // All of them are back faces seen from inside.
+            assert!(coverage_counts(&mesh, &cam, 80, 60, true).iter().all(|&c| c == 0));
+        }
     }
 
     #[test]

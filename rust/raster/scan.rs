@@ -18,6 +18,25 @@ pub struct Band<'a> {
     pub depth: Option<&'a mut [f32]>,
 }
 
+impl Band<'_> {
+    /// Clear to the background: colour, the far depth 1, and `inf` view depth.
+    pub fn clear(&mut self, background: Vec3) {
+        let bg8 = background.to_array().map(quantise);
+        for px in self.rgb.chunks_exact_mut(3) {
+            px.copy_from_slice(&bg8);
+        }
+        self.zbuf.fill(1.0);
+        if let Some(l) = self.linear.as_deref_mut() {
+            for px in l.chunks_exact_mut(3) {
+                px.copy_from_slice(&background.to_array());
+            }
+        }
+        if let Some(d) = self.depth.as_deref_mut() {
+            d.fill(f32::INFINITY);
+        }
+    }
+}
+
 /// What a shading mode computes at a covered pixel: the unclamped linear
 /// colour and the colour to quantise (clamped as SPEC.md says per mode).
 pub trait PixelShader<T>: Sync {

@@ -292,6 +292,69 @@ mod tests {
         assert_eq!(count, coverage_counts(&whole, w, h), "the fan and a re-triangulation of its rim cover the same pixels");
     }
 
+    /// A deterministic xorshift generator for the tests' jitter.
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    #[test]
+    fn triangulations_of_the_whole_screen_cover_each_pixel_once() {
+        // A grid whose lines fall on pixel centres (so edges of every slope pass
+        // through centres: horizontal, vertical, both diagonals and steeper ones in
+        // the uneven cells), with sub-pixel cells, cells reaching 1e4 pixels off
+        // screen, fans whose hub is a pixel centre, and jittered vertices.
+        let (w, h) = (48i32, 40i32);
+        let mut xs: Vec<f64> = vec![-1e4, -0.7, 0.5, 1.5, 2.5, 4.5, 7.5, 8.5, 8.8, 9.1, 9.4, 12.5, 15.5, 20.5, 21.5, 30.5, 33.5, 47.5, 1e4 + 48.0];
+        let mut ys: Vec<f64> = vec![-1e4, 0.5, 3.5, 4.5, 5.0, 5.25, 9.5, 10.5, 16.5, 19.5, 25.5, 26.0, 32.5, 39.5, 1e4 + 40.0];
+        xs.sort_by(f64::total_cmp);
+        ys.sort_by(f64::total_cmp);
+        let mut rng = Rng(0x9e3779b97f4a7c15);
+        for jitter in [false, true] {
+            // Grid points, some moved by up to a fifth of their smallest neighbouring gap.
+            let mut pt = vec![vec![(0.0, 0.0); ys.len()]; xs.len()];
+            for i in 0..xs.len() {
+                for j in 0..ys.len() {
+                    let (mut x, mut y) = (xs[i], ys[j]);
+                    let interior = i > 0 && j > 0 && i + 1 < xs.len() && j + 1 < ys.len();
+                    if jitter && interior {
+                        let gx = (xs[i] - xs[i - 1]).min(xs[i + 1] - xs[i]);
+                        let gy = (ys[j] - ys[j - 1]).min(ys[j + 1] - ys[j]);
+                        x += (rng.next() - 0.5) * 0.4 * gx;
+                        y += (rng.next() - 0.5) * 0.4 * gy;
+                    }
+                    pt[i][j] = (x, y);
+                }
+            }
+            let v = |p: (f64, f64)| wv(p.0, p.1);
+            let mut tris = Vec::new();
+            for i in 0..xs.len() - 1 {
+                for j in 0..ys.len() - 1 {
+                    let (a, b, c, d) = (pt[i][j], pt[i + 1][j], pt[i + 1][j + 1], pt[i][j + 1]);
+                    match (i * 7 + j * 3) % 3 {
+                        0 => tris.extend([[v(a), v(b), v(c)], [v(a), v(c), v(d)]]),
+                        1 => tris.extend([[v(a), v(b), v(d)], [v(b), v(c), v(d)]]),
+                        _ => {
+                            // A fan of four around a hub on the pixel centre nearest the cell's middle.
+                            let m = ((a.0 + c.0) * 0.5, (a.1 + c.1) * 0.5);
+                            let hub = if (c.0 - a.0).abs() > 2.0 && (c.1 - a.1).abs() > 2.0 { (m.0.floor() + 0.5, m.1.floor() + 0.5) } else { m };
+                            tris.extend([[v(a), v(b), v(hub)], [v(b), v(c), v(hub)], [v(c), v(d), v(hub)], [v(d), v(a), v(hub)]]);
+                        }
+                    }
+                }
+            }
+            let count = coverage_counts(&tris, w, h);
+            for (i, c) in count.iter().enumerate() {
+                assert_eq!(*c, 1, "jitter {jitter}: pixel ({}, {}) covered {c} times", i as i32 % w, i as i32 / w);
+            }
+        }
+    }
+
     #[test]
     fn winding_decides_facing_and_culling() {
         let ccw_ndc = [wv(1.0, 9.0), wv(9.0, 9.0), wv(1.0, 1.0)]; // y down: counter-clockwise seen with y up
