@@ -14,6 +14,14 @@ pub enum Projection {
     Orthographic { height: f64 },
 }
 
+fn check_fov(fov_y: f64) -> Result<(), String> {
+    if fov_y > 0.0 && fov_y < 180.0 {
+        Ok(())
+    } else {
+        Err(format!("field of view must be in (0, 180) degrees, got {fov_y}"))
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
     pub eye: DVec3,
@@ -42,9 +50,7 @@ impl Camera {
         }
         match projection {
             Projection::Perspective { fov_y } => {
-                if !(fov_y > 0.0 && fov_y < 180.0) {
-                    return Err(format!("field of view must be in (0, 180) degrees, got {fov_y}"));
-                }
+                check_fov(fov_y)?;
                 if near <= 0.0 {
                     return Err(format!("perspective near plane must be > 0, got {near}"));
                 }
@@ -65,6 +71,10 @@ impl Camera {
     /// the viewer) so that it fills the smaller of the two fields of view,
     /// with `margin` (>= 1) of slack around it.
     pub fn fit(centre: Vec3, radius: f32, direction: Vec3, projection: Projection, aspect: f64, margin: f64) -> Result<Camera, String> {
+        if let Projection::Perspective { fov_y } = projection {
+            // Checked here too: the distance below divides by the half angle's sine.
+            check_fov(fov_y)?;
+        }
         let c = centre.as_dvec3();
         let r = (radius as f64).max(1e-9) * margin;
         let dir = direction.as_dvec3().try_normalize().ok_or("fit direction must not be zero")?;

@@ -69,6 +69,10 @@ fn d3(v: DVec3) -> (f64, f64, f64) {
 fn rows3<'py>(obj: &Bound<'py, PyAny>, what: &str, kinds: &str, dtype: &str) -> PyResult<Bound<'py, PyAny>> {
     let np = obj.py().import("numpy")?;
     let arr = np.call_method1("asarray", (obj,))?;
+    if arr.getattr("size")?.extract::<usize>()? == 0 {
+        // An empty list has no dtype to speak of: it is an empty (0, 3) array.
+        return np.call_method1("zeros", ((0, 3), dtype));
+    }
     let dt = arr.getattr("dtype")?;
     let kind: String = dt.getattr("kind")?.extract()?;
     if !kinds.contains(kind.as_str()) {
@@ -146,7 +150,7 @@ impl PyMaterial {
     }
     fn __repr__(&self) -> String {
         let m = &self.0;
-        format!("Material(kd={:?}, ka={:?}, ks={:?}, ke={:?}, shininess={}, name={:?})", v3(m.kd), v3(m.ka), v3(m.ks), v3(m.ke), m.shininess, m.name)
+        format!("Material(kd={:?}, ka={:?}, ks={:?}, ke={:?}, shininess={:?}, name='{}')", v3(m.kd), v3(m.ka), v3(m.ks), v3(m.ke), m.shininess, m.name)
     }
 }
 
@@ -167,6 +171,11 @@ fn colour_repr(l: &Light) -> String {
 
 fn range_of(r: f32) -> Option<f32> {
     r.is_finite().then_some(r)
+}
+
+/// An optional number as Python writes it.
+fn py_optional(v: Option<f32>) -> String {
+    v.map_or_else(|| "None".to_string(), |v| format!("{v:?}"))
 }
 
 /// A light infinitely far away, travelling along `direction`.
@@ -251,7 +260,7 @@ impl PyPointLight {
         v3(self.0.ambient)
     }
     fn __repr__(&self) -> String {
-        format!("PointLight(position={:?}, {}, attenuation={:?}, range={:?})", self.position(), colour_repr(&self.0), self.attenuation(), self.range())
+        format!("PointLight(position={:?}, {}, attenuation={:?}, range={})", self.position(), colour_repr(&self.0), self.attenuation(), py_optional(self.range()))
     }
 }
 
@@ -323,7 +332,7 @@ impl PySpotLight {
     }
     fn __repr__(&self) -> String {
         let (p, d, i, o, f, a, r) = self.parts();
-        format!("SpotLight(position={p:?}, direction={d:?}, inner={i}, outer={o}, falloff={f}, {}, attenuation={a:?}, range={r:?})", colour_repr(&self.0))
+        format!("SpotLight(position={p:?}, direction={d:?}, inner={i:?}, outer={o:?}, falloff={f:?}, {}, attenuation={a:?}, range={})", colour_repr(&self.0), py_optional(r))
     }
 }
 
@@ -585,10 +594,10 @@ impl PyCamera {
     fn __repr__(&self) -> String {
         let c = &self.0;
         let proj = match c.projection {
-            Projection::Perspective { fov_y } => format!("fov={fov_y}"),
-            Projection::Orthographic { height } => format!("orthographic=True, height={height}"),
+            Projection::Perspective { fov_y } => format!("fov={fov_y:?}"),
+            Projection::Orthographic { height } => format!("orthographic=True, height={height:?}"),
         };
-        format!("Camera(eye={:?}, target={:?}, up={:?}, {proj}, near={}, far={})", d3(c.eye), d3(c.target), d3(c.up), c.near, c.far)
+        format!("Camera(eye={:?}, target={:?}, up={:?}, {proj}, near={:?}, far={:?})", d3(c.eye), d3(c.target), d3(c.up), c.near, c.far)
     }
 }
 

@@ -30,7 +30,7 @@ from ._raster import (
 )
 
 Light = Union[DirectionalLight, PointLight, SpotLight]
-"""Any of the three light types."""
+Light.__doc__ = "Any of the three light types: DirectionalLight, PointLight or SpotLight."
 
 __version__ = "0.1.0"
 

@@ -108,7 +108,7 @@ def parse_light(text: str) -> Light:
             c = colour(fields[3]) if len(fields) > 3 else (1.0, 1.0, 1.0)
             falloff = floats(fields[4], 1, "spot falloff")[0] if len(fields) > 4 else 1.0
             return SpotLight(floats(fields[0], 3, "spot position"), floats(fields[1], 3, "spot direction"), inner, outer, falloff, diffuse=c)
-    except ValueError as e:
+    except (ValueError, UsageError) as e:
         raise UsageError(f"--light {text!r}: {e}") from None
     raise UsageError(f"--light {text!r} does not follow the light syntax (see raster render --help)")
 
@@ -152,7 +152,8 @@ def build_parser() -> Parser:
     parser = Parser(
         prog="raster",
         description="Render OBJ meshes to PNG on the CPU: flat, Gouraud or Phong shading, no GPU or display needed.",
-        epilog="A bare 'raster model.obj -o model.png' means 'raster render'. See 'raster render --help'.",
+        epilog="A bare 'raster model.obj -o model.png' means 'raster render'.\n\n" + RENDER_EXAMPLES + "  raster demo -o demo.png\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     render = sub.add_parser(
