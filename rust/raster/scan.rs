@@ -63,8 +63,12 @@ pub fn scan_triangle<T: Shaded, S: PixelShader<T>>(tri: &T, shader: &S, band: &m
     let first = (s.coverage.first_row as usize).max(band.y0);
     let last = (s.coverage.last_row as usize).min(band.y0 + band.rows - 1);
     let [ox, oy] = s.origin;
+    if first > last {
+        return;
+    }
+    let mut walk = s.coverage.walk(first as i32);
     for y in first..=last {
-        let (x0, x1) = s.coverage.span(y as i32);
+        let (x0, x1) = walk.next_span();
         let fy = y as f32 + 0.5 - oy;
         let row = (y - band.y0) * band.width;
         for x in x0 as usize..x1 as usize {

@@ -92,8 +92,9 @@ pub struct Coverage {
 }
 
 impl Coverage {
-    /// The pixels `[x0, x1)` of row `y` whose centres are covered (possibly empty).
-    #[inline]
+    /// The pixels `[x0, x1)` of row `y` whose centres are covered (possibly
+    /// empty), computed directly: the oracle the span walker is tested against.
+    #[cfg(test)]
     pub fn span(&self, y: i32) -> (i32, i32) {
         let py = SUBPIXEL * y as i64 + HALF_PIXEL;
         let (mut lo, mut hi) = (0i64, self.width as i64 - 1);
@@ -116,11 +117,85 @@ impl Coverage {
         }
     }
 
+    /// The spans of rows `y0, y0 + 1, ...`, walked incrementally.
+    #[inline]
+    pub fn walk(&self, y0: i32) -> SpanWalker {
+        let py = SUBPIXEL * y0 as i64 + HALF_PIXEL;
+        let bounds = self.edges.map(|e| {
+            let k = e.a * (HALF_PIXEL - e.xa) + e.b * (py - e.ya) + e.bias;
+            let per_row = SUBPIXEL * e.b;
+            // A lower bound ceil(-k / s) = floor((s - 1 - k) / s); an upper bound floor(k / s).
+            let (kind, s, m, d) = match e.a.signum() {
+                1 => (BoundKind::Lower, SUBPIXEL * e.a, SUBPIXEL * e.a - 1 - k, -per_row),
+                -1 => (BoundKind::Upper, -SUBPIXEL * e.a, k, per_row),
+                _ => return Bound { kind: BoundKind::Row, q: k, r: 0, dq: per_row, dr: 0, s: 1 },
+            };
+            Bound { kind, q: m.div_euclid(s), r: m.rem_euclid(s), dq: d.div_euclid(s), dr: d.rem_euclid(s), s }
+        });
+        SpanWalker { bounds, width: self.width as i64 }
+    }
+
     /// Whether the centre of pixel (x, y) is covered: the same decision as
     /// `span`, by direct evaluation (tests hold the two to each other).
+    #[cfg(test)]
     pub fn covers(&self, x: i32, y: i32) -> bool {
         let (px, py) = (SUBPIXEL * x as i64 + HALF_PIXEL, SUBPIXEL * y as i64 + HALF_PIXEL);
         self.edges.iter().all(|e| e.a * (px - e.xa) + e.b * (py - e.ya) + e.bias >= 0)
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum BoundKind {
+    /// The edge bounds the span from the left: x >= q.
+    Lower,
+    /// From the right: x <= q.
+    Upper,
+    /// A horizontal edge: the whole row is in where q (its E) >= 0.
+    Row,
+}
+
+/// One edge's bound `q = floor(M / s)` with `M` growing by a constant per
+/// row, kept as quotient `q` and remainder `r` (the classic exact edge walk:
+/// no division per row).
+#[derive(Clone, Copy, Debug)]
+struct Bound {
+    kind: BoundKind,
+    q: i64,
+    r: i64,
+    dq: i64,
+    dr: i64,
+    s: i64,
+}
+
+/// The spans of consecutive rows of one triangle, the same as `Coverage::span`.
+pub struct SpanWalker {
+    bounds: [Bound; 3],
+    width: i64,
+}
+
+impl SpanWalker {
+    /// The span `[x0, x1)` of the current row (possibly empty); then step to the next row.
+    #[inline]
+    pub fn next_span(&mut self) -> (i32, i32) {
+        let (mut lo, mut hi, mut row_in) = (0i64, self.width - 1, true);
+        for b in &mut self.bounds {
+            match b.kind {
+                BoundKind::Lower => lo = lo.max(b.q),
+                BoundKind::Upper => hi = hi.min(b.q),
+                BoundKind::Row => row_in &= b.q >= 0,
+            }
+            b.q += b.dq;
+            b.r += b.dr;
+            if b.r >= b.s {
+                b.r -= b.s;
+                b.q += 1;
+            }
+        }
+        if row_in && lo <= hi {
+            (lo as i32, hi as i32 + 1)
+        } else {
+            (0, 0)
+        }
     }
 }
 
@@ -222,8 +297,11 @@ mod tests {
         let mut count = vec![0u32; (w * h) as usize];
         for t in tris {
             let Some(s) = setup(*t, B, w, h, false) else { continue };
+            let mut walk = s.coverage.walk(s.coverage.first_row);
             for y in s.coverage.first_row..=s.coverage.last_row {
                 let (x0, x1) = s.coverage.span(y);
+                let walked = walk.next_span();
+                assert!(walked == (x0, x1) || (walked.0 >= walked.1 && x0 >= x1), "row {y}: walked {walked:?}, direct {:?}", (x0, x1));
                 for x in 0..w {
                     assert_eq!(s.coverage.covers(x, y), (x0..x1).contains(&x), "span and direct test disagree at ({x}, {y})");
                 }
