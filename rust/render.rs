@@ -182,15 +182,18 @@ impl Assembly<'_> {
                 (gouraud && self.verts.colour_material[i] == material && self.mesh.normals[i] != Vec3::ZERO).then(|| self.verts.colours[i])
             }),
         };
-        let view_depth = idx.map(|i| self.verts.view_depth[i]);
+        let attrs = [0, 1, 2].map(|k| {
+            let p = positions[k].as_dvec3();
+            [p.x, p.y, p.z, self.verts.view_depth[idx[k]]]
+        });
         let (w, h) = (self.settings.width as i32, self.settings.height as i32);
         let cull = self.settings.cull_back_faces;
         let mut emit = |s: Setup| {
             let (a, b, face_normal) = shade::inputs(self.mode, self.ctx, &corners, s.front);
-            out.push(Triangle { setup: s, a, b, face_normal, view_depth, material });
+            out.push(Triangle { setup: s, a, b, face_normal, material });
         };
         if let [Some(a), Some(b), Some(c)] = idx.map(|i| self.verts.window[i]) {
-            if let Some(s) = setup([a, b, c], [DVec3::X, DVec3::Y, DVec3::Z], w, h, cull) {
+            if let Some(s) = setup([a, b, c], [DVec3::X, DVec3::Y, DVec3::Z], &attrs, w, h, cull) {
                 emit(s);
             }
             return;
@@ -200,7 +203,7 @@ impl Assembly<'_> {
         for k in 1..n.saturating_sub(1) {
             let piece = [poly[0], poly[k], poly[k + 1]];
             let win = piece.map(|v| to_window(v.clip, w as f64, h as f64));
-            if let Some(s) = setup(win, piece.map(|v| v.bary), w, h, cull) {
+            if let Some(s) = setup(win, piece.map(|v| v.bary), &attrs, w, h, cull) {
                 emit(s);
             }
         }

@@ -4,7 +4,7 @@
 
 use crate::light::Material;
 use crate::lighting::{shade_point, Lights, SpecularModel, Viewer};
-use crate::raster::scan::{PixelShader, Shaded};
+use crate::raster::scan::{Fragment, PixelShader, Shaded};
 use crate::raster::setup::Setup;
 use glam::Vec3;
 
@@ -40,14 +40,13 @@ impl ShadeContext<'_> {
 pub struct Triangle {
     pub setup: Setup,
     /// Flat: [clamped colour, _, _]; Gouraud: clamped vertex colours;
-    /// Phong: world positions.
+    /// Phong: unused (positions come from the setup's attribute planes).
     pub a: [Vec3; 3],
     /// Flat: [linear colour, _, _]; Gouraud: linear vertex colours;
     /// Phong: unit vertex normals, flipped where a back face is lit two-sided.
     pub b: [Vec3; 3],
     /// The face normal (flipped likewise): Phong's fallback.
     pub face_normal: Vec3,
-    pub view_depth: [f32; 3],
     pub material: u32,
 }
 
@@ -55,10 +54,6 @@ impl Shaded for Triangle {
     #[inline(always)]
     fn setup(&self) -> &Setup {
         &self.setup
-    }
-    #[inline(always)]
-    fn view_depth(&self) -> [f32; 3] {
-        self.view_depth
     }
 }
 
@@ -99,7 +94,7 @@ pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool) -
             // SPEC.md: each vertex colour is clamped before interpolating, as GL does.
             (c.map(clamp01), c, face)
         }
-        ShadingMode::Phong => (t.positions, [0, 1, 2].map(normal), face),
+        ShadingMode::Phong => ([Vec3::ZERO; 3], [0, 1, 2].map(normal), face),
     }
 }
 
@@ -109,7 +104,7 @@ pub struct PhongShader<'a>(pub &'a ShadeContext<'a>);
 
 impl PixelShader<Triangle> for FlatShader {
     #[inline(always)]
-    fn shade(&self, t: &Triangle, _: [f32; 3]) -> (Vec3, Vec3) {
+    fn shade(&self, t: &Triangle, _: [f32; 3], _: &Fragment) -> (Vec3, Vec3) {
         (t.b[0], t.a[0])
     }
 }
@@ -121,7 +116,7 @@ fn mix(v: &[Vec3; 3], b: [f32; 3]) -> Vec3 {
 
 impl PixelShader<Triangle> for GouraudShader {
     #[inline(always)]
-    fn shade(&self, t: &Triangle, b: [f32; 3]) -> (Vec3, Vec3) {
+    fn shade(&self, t: &Triangle, b: [f32; 3], _: &Fragment) -> (Vec3, Vec3) {
         (mix(&t.b, b), mix(&t.a, b))
     }
 }
@@ -132,8 +127,8 @@ const MIN_NORMAL_LENGTH2: f32 = 1e-12;
 
 impl PixelShader<Triangle> for PhongShader<'_> {
     #[inline(always)]
-    fn shade(&self, t: &Triangle, b: [f32; 3]) -> (Vec3, Vec3) {
-        let p = mix(&t.a, b);
+    fn shade(&self, t: &Triangle, b: [f32; 3], frag: &Fragment) -> (Vec3, Vec3) {
+        let p = Vec3::new(frag.attribute(0), frag.attribute(1), frag.attribute(2));
         let n = mix(&t.b, b);
         let len2 = n.length_squared();
         let n = if len2 > MIN_NORMAL_LENGTH2 && len2.is_finite() { n / len2.sqrt() } else { t.face_normal };

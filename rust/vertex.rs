@@ -14,7 +14,7 @@ pub struct Vertices {
     /// path: triangles of three such vertices need no clipping).
     pub window: Vec<Option<WindowVertex>>,
     /// Distance along the camera's view axis, `-z_view`.
-    pub view_depth: Vec<f32>,
+    pub view_depth: Vec<f64>,
     /// Gouraud only: (front, back) colour per vertex, and the material it was lit with.
     pub colours: Vec<(Vec3, Vec3)>,
     pub colour_material: Vec<u32>,
@@ -28,7 +28,7 @@ pub fn transform(mesh: &Mesh, view: &DMat4, proj: &DMat4, planes: &ClipPlanes, w
         let v = *view * p.as_dvec3().extend(1.0);
         let c = *proj * v;
         let w = planes.inside(c).then(|| to_window(c, width as f64, height as f64));
-        (c, w, -v.z as f32)
+        (c, w, -v.z)
     };
     let out: Vec<_> = if mesh.positions.len() >= PARALLEL_MIN {
         mesh.positions.par_iter().map(map).collect()

@@ -4,6 +4,9 @@
 //! mode's pixel loop is compiled on its own with no per-pixel branch on it.
 
 use super::setup::Setup;
+
+/// Where in `VertexAttributes` the view depth is; world position is 0..3.
+pub const VIEW_DEPTH: usize = 3;
 use glam::Vec3;
 
 /// The rows `[y0, y0 + rows)` of the frame buffers, owned by one thread at a time.
@@ -37,17 +40,32 @@ impl Band<'_> {
     }
 }
 
-/// What a shading mode computes at a covered pixel: the unclamped linear
-/// colour and the colour to quantise (clamped as SPEC.md says per mode).
+/// What a shading mode computes at a covered pixel from the original
+/// vertices' perspective-correct weights `b` and the fragment, the unclamped
+/// linear colour and the colour to quantise (clamped as SPEC.md says per mode).
 pub trait PixelShader<T>: Sync {
-    fn shade(&self, tri: &T, b: [f32; 3]) -> (Vec3, Vec3);
+    fn shade(&self, tri: &T, b: [f32; 3], frag: &Fragment) -> (Vec3, Vec3);
+}
+
+/// Where a fragment is: its offset from the planes' origin and `1 / q` (= w).
+pub struct Fragment<'a> {
+    pub setup: &'a Setup,
+    pub fx: f32,
+    pub fy: f32,
+    pub inv_q: f32,
+}
+
+impl Fragment<'_> {
+    /// Attribute `j` of `VertexAttributes`, interpolated perspective-correctly.
+    #[inline(always)]
+    pub fn attribute(&self, j: usize) -> f32 {
+        self.setup.attr[j].at(self.fx, self.fy) * self.inv_q
+    }
 }
 
 /// A set-up triangle together with what its shader reads.
 pub trait Shaded {
     fn setup(&self) -> &Setup;
-    /// View-space depth at each original vertex, for the depth output.
-    fn view_depth(&self) -> [f32; 3];
 }
 
 /// SPEC.md 'Conventions': 8-bit output is round(clamp(c, 0, 1) * 255).
@@ -80,7 +98,8 @@ pub fn scan_triangle<T: Shaded, S: PixelShader<T>>(tri: &T, shader: &S, band: &m
             }
             let q = 1.0 / s.q.at(fx, fy);
             let b = [s.u[0].at(fx, fy) * q, s.u[1].at(fx, fy) * q, s.u[2].at(fx, fy) * q];
-            let (linear, clamped) = shader.shade(tri, b);
+            let frag = Fragment { setup: s, fx, fy, inv_q: q };
+            let (linear, clamped) = shader.shade(tri, b, &frag);
             band.zbuf[i] = z;
             band.rgb[3 * i] = quantise(clamped.x);
             band.rgb[3 * i + 1] = quantise(clamped.y);
@@ -89,8 +108,7 @@ pub fn scan_triangle<T: Shaded, S: PixelShader<T>>(tri: &T, shader: &S, band: &m
                 l[3 * i..3 * i + 3].copy_from_slice(&linear.to_array());
             }
             if let Some(d) = band.depth.as_deref_mut() {
-                let vd = tri.view_depth();
-                d[i] = b[0] * vd[0] + b[1] * vd[1] + b[2] * vd[2];
+                d[i] = frag.attribute(VIEW_DEPTH);
             }
         }
     }

@@ -218,7 +218,8 @@ impl Plane {
 #[derive(Clone, Copy, Debug)]
 pub struct Setup {
     pub coverage: Coverage,
-    /// Pixel-space origin of the planes (vertex 0's window position).
+    /// Pixel-space origin of the planes: a point of the triangle's bounding
+    /// box on screen, so that plane evaluations never add large offsets.
     pub origin: [f32; 2],
     /// NDC depth, linear in screen space.
     pub z: Plane,
@@ -226,14 +227,26 @@ pub struct Setup {
     /// *original* triangle's vertices (SPEC.md: as GL interpolates).
     pub u: [Plane; 3],
     pub q: Plane,
+    /// `attr_j / q` are the attributes of `VertexAttributes`, interpolated
+    /// perspective-correctly through planes of their own.
+    pub attr: [Plane; ATTRIBUTES],
     /// Front-facing (counter-clockwise in NDC).
     pub front: bool,
 }
 
-/// Set up a triangle from its window vertices and each vertex's barycentric
-/// weights over the original triangle. Returns None where it covers no pixel
-/// centre of the `width` x `rows` region: zero area, culled, or off-screen.
-pub fn setup(v: [WindowVertex; 3], bary: [DVec3; 3], width: i32, height: i32, cull_back: bool) -> Option<Setup> {
+/// How many attributes get planes of their own: world position x, y, z and
+/// view depth. Interpolating them as `sum b_i p_i` would cancel
+/// catastrophically in f32 on a triangle much larger than its distance to
+/// the camera (a ground plane reaching to the horizon); their planes, taken
+/// about an origin on screen, do not.
+pub const ATTRIBUTES: usize = 4;
+pub type VertexAttributes = [f64; ATTRIBUTES];
+
+/// Set up a triangle from its window vertices, each vertex's barycentric
+/// weights over the original triangle, and the original vertices'
+/// attributes. Returns None where it covers no pixel centre of the
+/// `width` x `height` image: zero area, culled, or off-screen.
+pub fn setup(v: [WindowVertex; 3], bary: [DVec3; 3], attrs: &[VertexAttributes; 3], width: i32, height: i32, cull_back: bool) -> Option<Setup> {
     let area = signed_area2(&v);
     if area == 0 {
         return None;
@@ -255,7 +268,8 @@ pub fn setup(v: [WindowVertex; 3], bary: [DVec3; 3], width: i32, height: i32, cu
     }
     let xmin = v.iter().map(|p| p.x).min().unwrap();
     let xmax = v.iter().map(|p| p.x).max().unwrap();
-    if ceil_div(xmin - HALF_PIXEL, SUBPIXEL) > width as i64 - 1 || floor_div(xmax - HALF_PIXEL, SUBPIXEL) < 0 {
+    let (first_col, last_col) = (ceil_div(xmin - HALF_PIXEL, SUBPIXEL).max(0), floor_div(xmax - HALF_PIXEL, SUBPIXEL).min(width as i64 - 1));
+    if first_col > last_col {
         return None;
     }
     let coverage = Coverage { edges, first_row: first_row as i32, last_row: last_row as i32, width };
@@ -263,22 +277,22 @@ pub fn setup(v: [WindowVertex; 3], bary: [DVec3; 3], width: i32, height: i32, cu
     // per-pixel gradients 256 (a, b) / area (edge k is opposite vertex k).
     let s = SUBPIXEL as f64;
     let grad = edges.map(|e| (e.a as f64 * s / area, e.b as f64 * s / area));
+    let (x0, y0) = (v[0].x as f64 / s, v[0].y as f64 / s);
+    // The origin: vertex 0 moved into the covered rows and columns' centres.
+    let ox = x0.clamp(first_col as f64 + 0.5, last_col as f64 + 0.5);
+    let oy = y0.clamp(first_row as f64 + 0.5, last_row as f64 + 0.5);
     let plane = |w: [f64; 3]| {
         // The plane sum_k w_k lambda_k: value w_0 at vertex 0.
         let dx = w[0] * grad[0].0 + w[1] * grad[1].0 + w[2] * grad[2].0;
         let dy = w[0] * grad[0].1 + w[1] * grad[1].1 + w[2] * grad[2].1;
-        Plane { at_origin: w[0] as f32, dx: dx as f32, dy: dy as f32 }
+        Plane { at_origin: (w[0] + dx * (ox - x0) + dy * (oy - y0)) as f32, dx: dx as f32, dy: dy as f32 }
     };
     let inv_w = [v[0].inv_w, v[1].inv_w, v[2].inv_w];
     let u = [0, 1, 2].map(|i| plane([bary[0][i] * inv_w[0], bary[1][i] * inv_w[1], bary[2][i] * inv_w[2]]));
-    Some(Setup {
-        coverage,
-        origin: [v[0].x as f32 / s as f32, v[0].y as f32 / s as f32],
-        z: plane([v[0].z, v[1].z, v[2].z]),
-        u,
-        q: plane(inv_w),
-        front,
-    })
+    // Each (clipped) vertex's attribute, from the original vertices', over w.
+    let attr_over_w = |k: usize, j: usize| (bary[k].x * attrs[0][j] + bary[k].y * attrs[1][j] + bary[k].z * attrs[2][j]) * inv_w[k];
+    let attr = [0, 1, 2, 3].map(|j| plane([attr_over_w(0, j), attr_over_w(1, j), attr_over_w(2, j)]));
+    Some(Setup { coverage, origin: [ox as f32, oy as f32], z: plane([v[0].z, v[1].z, v[2].z]), u, q: plane(inv_w), attr, front })
 }
 
 #[cfg(test)]
@@ -290,13 +304,14 @@ mod tests {
     }
 
     const B: [DVec3; 3] = [DVec3::X, DVec3::Y, DVec3::Z];
+    const A: [VertexAttributes; 3] = [[0.0; ATTRIBUTES]; 3];
 
     /// Count, per pixel of a `w` x `h` image, how many triangles cover its centre,
     /// walking spans the way the rasteriser does (and checking `covers` agrees).
     fn coverage_counts(tris: &[[WindowVertex; 3]], w: i32, h: i32) -> Vec<u32> {
         let mut count = vec![0u32; (w * h) as usize];
         for t in tris {
-            let Some(s) = setup(*t, B, w, h, false) else { continue };
+            let Some(s) = setup(*t, B, &A, w, h, false) else { continue };
             let mut walk = s.coverage.walk(s.coverage.first_row);
             for y in s.coverage.first_row..=s.coverage.last_row {
                 let (x0, x1) = s.coverage.span(y);
@@ -436,11 +451,11 @@ mod tests {
     #[test]
     fn winding_decides_facing_and_culling() {
         let ccw_ndc = [wv(1.0, 9.0), wv(9.0, 9.0), wv(1.0, 1.0)]; // y down: counter-clockwise seen with y up
-        let s = setup(ccw_ndc, B, 10, 10, true).expect("front face survives culling");
+        let s = setup(ccw_ndc, B, &A, 10, 10, true).expect("front face survives culling");
         assert!(s.front);
         let cw = [ccw_ndc[0], ccw_ndc[2], ccw_ndc[1]];
-        assert!(setup(cw, B, 10, 10, true).is_none());
-        assert!(!setup(cw, B, 10, 10, false).unwrap().front);
-        assert!(setup([wv(1.0, 1.0), wv(5.0, 5.0), wv(9.0, 9.0)], B, 10, 10, false).is_none(), "collinear");
+        assert!(setup(cw, B, &A, 10, 10, true).is_none());
+        assert!(!setup(cw, B, &A, 10, 10, false).unwrap().front);
+        assert!(setup([wv(1.0, 1.0), wv(5.0, 5.0), wv(9.0, 9.0)], B, &A, 10, 10, false).is_none(), "collinear");
     }
 }
