@@ -13,7 +13,7 @@ use crate::lighting::{Lights, SpecularModel, Viewer};
 use crate::mesh::Mesh;
 use crate::normals::face_normal;
 use crate::raster::scan::{scan_triangle, Band, PixelShader};
-use crate::raster::setup::{setup, to_window, Setup};
+use crate::raster::setup::{prepare, to_window, Prepared};
 use crate::shade::{self, Corners, FlatShader, GouraudShader, PhongShader, ShadeContext, ShadingMode, Triangle};
 use crate::vertex::{self, Vertices};
 use glam::{DVec3, DVec4, Vec3};
@@ -30,8 +30,8 @@ pub const MAX_PIXELS: u64 = 1 << 27;
 const BAND_ROWS: usize = 16;
 /// Triangles per setup job, and setup jobs per batch (batches bound the
 /// memory of set-up triangles, whatever the mesh size).
-const CHUNK: usize = 2048;
-const CHUNKS_PER_BATCH: usize = 32;
+const CHUNK: usize = 1024;
+const CHUNKS_PER_BATCH: usize = 8;
 
 /// A mesh placed in a scene, with a material that overrides its own.
 #[derive(Clone, Debug)]
@@ -168,6 +168,34 @@ impl Assembly<'_> {
         if outside_frustum(&clip) {
             return;
         }
+        let (w, h) = (self.settings.width as i32, self.settings.height as i32);
+        let cull = self.settings.cull_back_faces;
+        if let [Some(a), Some(b), Some(c)] = idx.map(|i| self.verts.window[i]) {
+            if let Some(p) = prepare([a, b, c], [DVec3::X, DVec3::Y, DVec3::Z], w, h, cull) {
+                self.emit(f, &idx, &[Some(p)], out);
+            }
+            return;
+        }
+        let mut poly = [ClipVertex { clip: DVec4::ZERO, bary: DVec3::ZERO }; MAX_CLIPPED];
+        let n = clip_triangle(&self.planes, &clip, &mut poly);
+        let mut pieces = [None; MAX_CLIPPED - 2];
+        let mut count = 0;
+        for k in 1..n.saturating_sub(1) {
+            let piece = [poly[0], poly[k], poly[k + 1]];
+            let win = piece.map(|v| to_window(v.clip, w as f64, h as f64));
+            if let Some(p) = prepare(win, piece.map(|v| v.bary), w, h, cull) {
+                pieces[count] = Some(p);
+                count += 1;
+            }
+        }
+        if count > 0 {
+            self.emit(f, &idx, &pieces[..count], out);
+        }
+    }
+
+    /// Finish the set-up of triangle `f`'s pieces that cover pixels, with
+    /// what shading needs, and hand them to `out`.
+    fn emit(&self, f: usize, idx: &[usize; 3], pieces: &[Option<Prepared>], out: &mut ChunkWork) {
         let positions = idx.map(|i| self.mesh.positions[i]);
         // SPEC.md: a zero-area triangle is not drawn.
         let Some(face) = face_normal(positions[0], positions[1], positions[2]) else { return };
@@ -186,26 +214,9 @@ impl Assembly<'_> {
             let p = positions[k].as_dvec3();
             [p.x, p.y, p.z, self.verts.view_depth[idx[k]]]
         });
-        let (w, h) = (self.settings.width as i32, self.settings.height as i32);
-        let cull = self.settings.cull_back_faces;
-        let mut emit = |s: Setup| {
-            let (a, b, face_normal) = shade::inputs(self.mode, self.ctx, &corners, s.front);
-            out.push(Triangle { setup: s, a, b, face_normal, material });
-        };
-        if let [Some(a), Some(b), Some(c)] = idx.map(|i| self.verts.window[i]) {
-            if let Some(s) = setup([a, b, c], [DVec3::X, DVec3::Y, DVec3::Z], &attrs, w, h, cull) {
-                emit(s);
-            }
-            return;
-        }
-        let mut poly = [ClipVertex { clip: DVec4::ZERO, bary: DVec3::ZERO }; MAX_CLIPPED];
-        let n = clip_triangle(&self.planes, &clip, &mut poly);
-        for k in 1..n.saturating_sub(1) {
-            let piece = [poly[0], poly[k], poly[k + 1]];
-            let win = piece.map(|v| to_window(v.clip, w as f64, h as f64));
-            if let Some(s) = setup(win, piece.map(|v| v.bary), &attrs, w, h, cull) {
-                emit(s);
-            }
+        for p in pieces.iter().flatten() {
+            let (a, b, face_normal) = shade::inputs(self.mode, self.ctx, &corners, p.front);
+            out.push(Triangle { setup: p.finish(&attrs), a, b, face_normal, material });
         }
     }
 }

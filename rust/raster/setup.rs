@@ -48,17 +48,23 @@ struct Edge {
     /// dE/dPx = -(Yb - Ya), dE/dPy = Xb - Xa, in sub-pixel units.
     a: i64,
     b: i64,
-    xa: i64,
-    ya: i64,
-    /// 0 for a top or left edge, -1 otherwise: a centre with E = 0 is inside
-    /// exactly where E + bias >= 0.
-    bias: i64,
+    /// `E + bias` at the centre of pixel (0, 0): `a (128 - Xa) + b (128 - Ya) + bias`,
+    /// where the bias is 0 for a top or left edge and -1 otherwise, so that a
+    /// centre is inside exactly where `E + bias >= 0`.
+    c: i64,
 }
 
 impl Edge {
     fn new(from: &WindowVertex, to: &WindowVertex) -> Edge {
         let (dx, dy) = (to.x - from.x, to.y - from.y);
-        Edge { a: -dy, b: dx, xa: from.x, ya: from.y, bias: if is_top_left(dx, dy) { 0 } else { -1 } }
+        let bias = if is_top_left(dx, dy) { 0 } else { -1 };
+        Edge { a: -dy, b: dx, c: -dy * (HALF_PIXEL - from.x) + dx * (HALF_PIXEL - from.y) + bias }
+    }
+
+    /// `E + bias` at the centre of pixel (0, y), over 1: the x-slope is `256 a` a pixel.
+    #[inline]
+    fn at_row(&self, y: i64) -> i64 {
+        self.c + SUBPIXEL * self.b * y
     }
 }
 
@@ -86,6 +92,9 @@ fn ceil_div(n: i64, d: i64) -> i64 {
 #[derive(Clone, Copy, Debug)]
 pub struct Coverage {
     edges: [Edge; 3],
+    /// Per edge, the span walker's step a row: the quotient and remainder
+    /// of its bound's change (computed once, at setup).
+    steps: [[i64; 2]; 3],
     pub first_row: i32,
     pub last_row: i32,
     width: i32,
@@ -96,11 +105,10 @@ impl Coverage {
     /// empty), computed directly: the oracle the span walker is tested against.
     #[cfg(test)]
     pub fn span(&self, y: i32) -> (i32, i32) {
-        let py = SUBPIXEL * y as i64 + HALF_PIXEL;
         let (mut lo, mut hi) = (0i64, self.width as i64 - 1);
         for e in &self.edges {
-            // E at the centre of pixel x: 256 a x + k >= 0 with
-            let k = e.a * (HALF_PIXEL - e.xa) + e.b * (py - e.ya) + e.bias;
+            // E + bias at the centre of pixel x is 256 a x + k.
+            let k = e.at_row(y as i64);
             let step = SUBPIXEL * e.a;
             if e.a > 0 {
                 lo = lo.max(ceil_div(-k, step));
@@ -120,18 +128,18 @@ impl Coverage {
     /// The spans of rows `y0, y0 + 1, ...`, walked incrementally.
     #[inline]
     pub fn walk(&self, y0: i32) -> SpanWalker {
-        let py = SUBPIXEL * y0 as i64 + HALF_PIXEL;
-        let bounds = self.edges.map(|e| {
-            let k = e.a * (HALF_PIXEL - e.xa) + e.b * (py - e.ya) + e.bias;
-            let per_row = SUBPIXEL * e.b;
+        let mut bounds = [Bound { kind: BoundKind::Row, q: 0, r: 0, dq: 0, dr: 0, s: 1 }; 3];
+        for (bound, (e, step)) in bounds.iter_mut().zip(self.edges.iter().zip(&self.steps)) {
+            let k = e.at_row(y0 as i64);
             // A lower bound ceil(-k / s) = floor((s - 1 - k) / s); an upper bound floor(k / s).
-            let (kind, s, m, d) = match e.a.signum() {
-                1 => (BoundKind::Lower, SUBPIXEL * e.a, SUBPIXEL * e.a - 1 - k, -per_row),
-                -1 => (BoundKind::Upper, -SUBPIXEL * e.a, k, per_row),
-                _ => return Bound { kind: BoundKind::Row, q: k, r: 0, dq: per_row, dr: 0, s: 1 },
+            let (kind, s, m) = match e.a.signum() {
+                1 => (BoundKind::Lower, SUBPIXEL * e.a, SUBPIXEL * e.a - 1 - k),
+                -1 => (BoundKind::Upper, -SUBPIXEL * e.a, k),
+                _ => (BoundKind::Row, 1, k),
             };
-            Bound { kind, q: m.div_euclid(s), r: m.rem_euclid(s), dq: d.div_euclid(s), dr: d.rem_euclid(s), s }
-        });
+            let q = m.div_euclid(s);
+            *bound = Bound { kind, q, r: m - q * s, dq: step[0], dr: step[1], s };
+        }
         SpanWalker { bounds, width: self.width as i64 }
     }
 
@@ -139,8 +147,7 @@ impl Coverage {
     /// `span`, by direct evaluation (tests hold the two to each other).
     #[cfg(test)]
     pub fn covers(&self, x: i32, y: i32) -> bool {
-        let (px, py) = (SUBPIXEL * x as i64 + HALF_PIXEL, SUBPIXEL * y as i64 + HALF_PIXEL);
-        self.edges.iter().all(|e| e.a * (px - e.xa) + e.b * (py - e.ya) + e.bias >= 0)
+        self.edges.iter().all(|e| SUBPIXEL * e.a * x as i64 + e.at_row(y as i64) >= 0)
     }
 }
 
@@ -242,11 +249,24 @@ pub struct Setup {
 pub const ATTRIBUTES: usize = 4;
 pub type VertexAttributes = [f64; ATTRIBUTES];
 
-/// Set up a triangle from its window vertices, each vertex's barycentric
-/// weights over the original triangle, and the original vertices'
-/// attributes. Returns None where it covers no pixel centre of the
-/// `width` x `height` image: zero area, culled, or off-screen.
-pub fn setup(v: [WindowVertex; 3], bary: [DVec3; 3], attrs: &[VertexAttributes; 3], width: i32, height: i32, cull_back: bool) -> Option<Setup> {
+/// A triangle that covers pixel centres, with its vertices ordered: the
+/// cheap integer half of setup, done before anything else is computed.
+#[derive(Clone, Copy, Debug)]
+pub struct Prepared {
+    pub coverage: Coverage,
+    v: [WindowVertex; 3],
+    bary: [DVec3; 3],
+    area: i64,
+    first_col: i64,
+    last_col: i64,
+    pub front: bool,
+}
+
+/// Decide whether a triangle (window vertices, and each vertex's barycentric
+/// weights over the original triangle) can cover a pixel centre of the
+/// `width` x `height` image. None where it cannot: zero area, culled, or off-screen.
+#[inline]
+pub fn prepare(v: [WindowVertex; 3], bary: [DVec3; 3], width: i32, height: i32, cull_back: bool) -> Option<Prepared> {
     let area = signed_area2(&v);
     if area == 0 {
         return None;
@@ -255,44 +275,60 @@ pub fn setup(v: [WindowVertex; 3], bary: [DVec3; 3], attrs: &[VertexAttributes; 
     if cull_back && !front {
         return None;
     }
-    // Order the vertices so that the interior is on the positive side of every edge.
-    let (v, bary) = if area < 0 { ([v[0], v[2], v[1]], [bary[0], bary[2], bary[1]]) } else { (v, bary) };
-    let area = area.abs() as f64;
-    let edges = [Edge::new(&v[1], &v[2]), Edge::new(&v[2], &v[0]), Edge::new(&v[0], &v[1])];
-    let ymin = v.iter().map(|p| p.y).min().unwrap();
-    let ymax = v.iter().map(|p| p.y).max().unwrap();
+    let ymin = v[0].y.min(v[1].y).min(v[2].y);
+    let ymax = v[0].y.max(v[1].y).max(v[2].y);
     let first_row = ceil_div(ymin - HALF_PIXEL, SUBPIXEL).max(0);
     let last_row = floor_div(ymax - HALF_PIXEL, SUBPIXEL).min(height as i64 - 1);
     if first_row > last_row {
         return None;
     }
-    let xmin = v.iter().map(|p| p.x).min().unwrap();
-    let xmax = v.iter().map(|p| p.x).max().unwrap();
+    let xmin = v[0].x.min(v[1].x).min(v[2].x);
+    let xmax = v[0].x.max(v[1].x).max(v[2].x);
     let (first_col, last_col) = (ceil_div(xmin - HALF_PIXEL, SUBPIXEL).max(0), floor_div(xmax - HALF_PIXEL, SUBPIXEL).min(width as i64 - 1));
     if first_col > last_col {
         return None;
     }
-    let coverage = Coverage { edges, first_row: first_row as i32, last_row: last_row as i32, width };
-    // Screen-space barycentrics lambda_k = E_k / area: 1 at vertex k, with
-    // per-pixel gradients 256 (a, b) / area (edge k is opposite vertex k).
-    let s = SUBPIXEL as f64;
-    let grad = edges.map(|e| (e.a as f64 * s / area, e.b as f64 * s / area));
-    let (x0, y0) = (v[0].x as f64 / s, v[0].y as f64 / s);
-    // The origin: vertex 0 moved into the covered rows and columns' centres.
-    let ox = x0.clamp(first_col as f64 + 0.5, last_col as f64 + 0.5);
-    let oy = y0.clamp(first_row as f64 + 0.5, last_row as f64 + 0.5);
-    let plane = |w: [f64; 3]| {
-        // The plane sum_k w_k lambda_k: value w_0 at vertex 0.
-        let dx = w[0] * grad[0].0 + w[1] * grad[1].0 + w[2] * grad[2].0;
-        let dy = w[0] * grad[0].1 + w[1] * grad[1].1 + w[2] * grad[2].1;
-        Plane { at_origin: (w[0] + dx * (ox - x0) + dy * (oy - y0)) as f32, dx: dx as f32, dy: dy as f32 }
-    };
-    let inv_w = [v[0].inv_w, v[1].inv_w, v[2].inv_w];
-    let u = [0, 1, 2].map(|i| plane([bary[0][i] * inv_w[0], bary[1][i] * inv_w[1], bary[2][i] * inv_w[2]]));
-    // Each (clipped) vertex's attribute, from the original vertices', over w.
-    let attr_over_w = |k: usize, j: usize| (bary[k].x * attrs[0][j] + bary[k].y * attrs[1][j] + bary[k].z * attrs[2][j]) * inv_w[k];
-    let attr = [0, 1, 2, 3].map(|j| plane([attr_over_w(0, j), attr_over_w(1, j), attr_over_w(2, j)]));
-    Some(Setup { coverage, origin: [ox as f32, oy as f32], z: plane([v[0].z, v[1].z, v[2].z]), u, q: plane(inv_w), attr, front })
+    // Order the vertices so that the interior is on the positive side of every edge.
+    let (v, bary) = if area < 0 { ([v[0], v[2], v[1]], [bary[0], bary[2], bary[1]]) } else { (v, bary) };
+    let edges = [Edge::new(&v[1], &v[2]), Edge::new(&v[2], &v[0]), Edge::new(&v[0], &v[1])];
+    let steps = edges.map(|e| {
+        let per_row = SUBPIXEL * e.b;
+        match e.a.signum() {
+            1 => [(-per_row).div_euclid(SUBPIXEL * e.a), (-per_row).rem_euclid(SUBPIXEL * e.a)],
+            -1 => [per_row.div_euclid(-SUBPIXEL * e.a), per_row.rem_euclid(-SUBPIXEL * e.a)],
+            _ => [per_row, 0],
+        }
+    });
+    let coverage = Coverage { edges, steps, first_row: first_row as i32, last_row: last_row as i32, width };
+    Some(Prepared { coverage, v, bary, area: area.abs(), first_col, last_col, front })
+}
+
+impl Prepared {
+    /// The interpolation planes, given the original vertices' attributes.
+    pub fn finish(&self, attrs: &[VertexAttributes; 3]) -> Setup {
+        let (v, bary, cov) = (&self.v, &self.bary, &self.coverage);
+        // Screen-space barycentrics lambda_k = E_k / area: 1 at vertex k, with
+        // per-pixel gradients 256 (a, b) / area (edge k is opposite vertex k).
+        let s = SUBPIXEL as f64;
+        let area = self.area as f64;
+        let grad = cov.edges.map(|e| (e.a as f64 * s / area, e.b as f64 * s / area));
+        let (x0, y0) = (v[0].x as f64 / s, v[0].y as f64 / s);
+        // The origin: vertex 0 moved into the covered rows' and columns' centres.
+        let ox = x0.clamp(self.first_col as f64 + 0.5, self.last_col as f64 + 0.5);
+        let oy = y0.clamp(cov.first_row as f64 + 0.5, cov.last_row as f64 + 0.5);
+        let plane = |w: [f64; 3]| {
+            // The plane sum_k w_k lambda_k: value w_0 at vertex 0.
+            let dx = w[0] * grad[0].0 + w[1] * grad[1].0 + w[2] * grad[2].0;
+            let dy = w[0] * grad[0].1 + w[1] * grad[1].1 + w[2] * grad[2].1;
+            Plane { at_origin: (w[0] + dx * (ox - x0) + dy * (oy - y0)) as f32, dx: dx as f32, dy: dy as f32 }
+        };
+        let inv_w = [v[0].inv_w, v[1].inv_w, v[2].inv_w];
+        let u = [0, 1, 2].map(|i| plane([bary[0][i] * inv_w[0], bary[1][i] * inv_w[1], bary[2][i] * inv_w[2]]));
+        // Each (clipped) vertex's attribute, from the original vertices', over w.
+        let attr_over_w = |k: usize, j: usize| (bary[k].x * attrs[0][j] + bary[k].y * attrs[1][j] + bary[k].z * attrs[2][j]) * inv_w[k];
+        let attr = [0, 1, 2, 3].map(|j| plane([attr_over_w(0, j), attr_over_w(1, j), attr_over_w(2, j)]));
+        Setup { coverage: *cov, origin: [ox as f32, oy as f32], z: plane([v[0].z, v[1].z, v[2].z]), u, q: plane(inv_w), attr, front: self.front }
+    }
 }
 
 #[cfg(test)]
@@ -311,7 +347,7 @@ mod tests {
     fn coverage_counts(tris: &[[WindowVertex; 3]], w: i32, h: i32) -> Vec<u32> {
         let mut count = vec![0u32; (w * h) as usize];
         for t in tris {
-            let Some(s) = setup(*t, B, &A, w, h, false) else { continue };
+            let Some(s) = prepare(*t, B, w, h, false).map(|p| p.finish(&A)) else { continue };
             let mut walk = s.coverage.walk(s.coverage.first_row);
             for y in s.coverage.first_row..=s.coverage.last_row {
                 let (x0, x1) = s.coverage.span(y);
@@ -451,11 +487,11 @@ mod tests {
     #[test]
     fn winding_decides_facing_and_culling() {
         let ccw_ndc = [wv(1.0, 9.0), wv(9.0, 9.0), wv(1.0, 1.0)]; // y down: counter-clockwise seen with y up
-        let s = setup(ccw_ndc, B, &A, 10, 10, true).expect("front face survives culling");
+        let s = prepare(ccw_ndc, B, 10, 10, true).expect("front face survives culling");
         assert!(s.front);
         let cw = [ccw_ndc[0], ccw_ndc[2], ccw_ndc[1]];
-        assert!(setup(cw, B, &A, 10, 10, true).is_none());
-        assert!(!setup(cw, B, &A, 10, 10, false).unwrap().front);
-        assert!(setup([wv(1.0, 1.0), wv(5.0, 5.0), wv(9.0, 9.0)], B, &A, 10, 10, false).is_none(), "collinear");
+        assert!(prepare(cw, B, 10, 10, true).is_none());
+        assert!(!prepare(cw, B, 10, 10, false).unwrap().front);
+        assert!(prepare([wv(1.0, 1.0), wv(5.0, 5.0), wv(9.0, 9.0)], B, 10, 10, false).is_none(), "collinear");
     }
 }
