@@ -163,14 +163,16 @@ impl Assembly<'_> {
     /// Assemble triangle `f`: cull what cannot be seen, clip what crosses a
     /// plane, set up each piece and hand it to `out`.
     fn triangle(&self, f: usize, out: &mut ChunkWork) {
-        let idx = self.mesh.indices[f].map(|i| i as usize);
-        let clip = idx.map(|i| self.verts.clip[i]);
+        let [i0, i1, i2] = self.mesh.indices[f];
+        let idx = [i0 as usize, i1 as usize, i2 as usize];
+        let clip = [self.verts.clip[idx[0]], self.verts.clip[idx[1]], self.verts.clip[idx[2]]];
         if outside_frustum(&clip) {
             return;
         }
         let (w, h) = (self.settings.width as i32, self.settings.height as i32);
         let cull = self.settings.cull_back_faces;
-        if let [Some(a), Some(b), Some(c)] = idx.map(|i| self.verts.window[i]) {
+        let window = &self.verts.window;
+        if let (Some(a), Some(b), Some(c)) = (window[idx[0]], window[idx[1]], window[idx[2]]) {
             if let Some(p) = prepare([a, b, c], [DVec3::X, DVec3::Y, DVec3::Z], w, h, cull) {
                 self.emit(f, &idx, &[Some(p)], out);
             }
@@ -196,24 +198,28 @@ impl Assembly<'_> {
     /// Finish the set-up of triangle `f`'s pieces that cover pixels, with
     /// what shading needs, and hand them to `out`.
     fn emit(&self, f: usize, idx: &[usize; 3], pieces: &[Option<Prepared>], out: &mut ChunkWork) {
-        let positions = idx.map(|i| self.mesh.positions[i]);
+        let (mesh, verts) = (self.mesh, self.verts);
+        let [i0, i1, i2] = *idx;
+        let positions = [mesh.positions[i0], mesh.positions[i1], mesh.positions[i2]];
         // SPEC.md: a zero-area triangle is not drawn.
         let Some(face) = face_normal(positions[0], positions[1], positions[2]) else { return };
-        let material = material_index(self.mesh, self.overridden, f);
-        let gouraud = self.mode == ShadingMode::Gouraud;
+        let material = material_index(mesh, self.overridden, f);
+        // Gouraud's vertex colours where the vertex stage could light them.
+        let colour = |i: usize| {
+            (self.mode == ShadingMode::Gouraud && verts.colour_material[i] == material && mesh.normals[i] != Vec3::ZERO).then(|| verts.colours[i])
+        };
         let corners = Corners {
             positions,
-            normals: idx.map(|i| self.mesh.normals[i]),
+            normals: [mesh.normals[i0], mesh.normals[i1], mesh.normals[i2]],
             face_normal: face,
             material,
-            colours: idx.map(|i| {
-                (gouraud && self.verts.colour_material[i] == material && self.mesh.normals[i] != Vec3::ZERO).then(|| self.verts.colours[i])
-            }),
+            colours: [colour(i0), colour(i1), colour(i2)],
         };
-        let attrs = [0, 1, 2].map(|k| {
-            let p = positions[k].as_dvec3();
-            [p.x, p.y, p.z, self.verts.view_depth[idx[k]]]
-        });
+        let attr = |k: usize, i: usize| {
+            let p = positions[k];
+            [p.x as f64, p.y as f64, p.z as f64, verts.view_depth[i]]
+        };
+        let attrs = [attr(0, i0), attr(1, i1), attr(2, i2)];
         for p in pieces.iter().flatten() {
             let (a, b, face_normal) = shade::inputs(self.mode, self.ctx, &corners, p.front);
             out.push(Triangle { setup: p.finish(&attrs), a, b, face_normal, material });

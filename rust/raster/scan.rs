@@ -22,17 +22,22 @@ pub struct Band<'a> {
 }
 
 impl Band<'_> {
-    /// Clear to the background: colour, the far depth 1, and `inf` view depth.
+    /// Clear to the background: colour, the far depth 1, and `inf` view
+    /// depth. The buffers arrive zeroed, so a black background costs nothing.
     pub fn clear(&mut self, background: Vec3) {
-        let bg8 = background.to_array().map(quantise);
-        for px in self.rgb.chunks_exact_mut(3) {
-            px.copy_from_slice(&bg8);
+        fn fill<T: Copy + PartialEq + Default>(buf: &mut [T], px: [T; 3], width: usize) {
+            if px == [T::default(); 3] {
+                return;
+            }
+            let row: Vec<T> = px.iter().copied().cycle().take(3 * width).collect();
+            for r in buf.chunks_exact_mut(3 * width) {
+                r.copy_from_slice(&row);
+            }
         }
+        fill(self.rgb, background.to_array().map(quantise), self.width);
         self.zbuf.fill(1.0);
         if let Some(l) = self.linear.as_deref_mut() {
-            for px in l.chunks_exact_mut(3) {
-                px.copy_from_slice(&background.to_array());
-            }
+            fill(l, background.to_array(), self.width);
         }
         if let Some(d) = self.depth.as_deref_mut() {
             d.fill(f32::INFINITY);

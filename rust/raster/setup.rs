@@ -323,11 +323,19 @@ impl Prepared {
             Plane { at_origin: (w[0] + dx * (ox - x0) + dy * (oy - y0)) as f32, dx: dx as f32, dy: dy as f32 }
         };
         let inv_w = [v[0].inv_w, v[1].inv_w, v[2].inv_w];
-        let u = [0, 1, 2].map(|i| plane([bary[0][i] * inv_w[0], bary[1][i] * inv_w[1], bary[2][i] * inv_w[2]]));
+        let weight = |i: usize| plane([bary[0][i] * inv_w[0], bary[1][i] * inv_w[1], bary[2][i] * inv_w[2]]);
         // Each (clipped) vertex's attribute, from the original vertices', over w.
         let attr_over_w = |k: usize, j: usize| (bary[k].x * attrs[0][j] + bary[k].y * attrs[1][j] + bary[k].z * attrs[2][j]) * inv_w[k];
-        let attr = [0, 1, 2, 3].map(|j| plane([attr_over_w(0, j), attr_over_w(1, j), attr_over_w(2, j)]));
-        Setup { coverage: *cov, origin: [ox as f32, oy as f32], z: plane([v[0].z, v[1].z, v[2].z]), u, q: plane(inv_w), attr, front: self.front }
+        let attr = |j: usize| plane([attr_over_w(0, j), attr_over_w(1, j), attr_over_w(2, j)]);
+        Setup {
+            coverage: *cov,
+            origin: [ox as f32, oy as f32],
+            z: plane([v[0].z, v[1].z, v[2].z]),
+            u: [weight(0), weight(1), weight(2)],
+            q: plane(inv_w),
+            attr: [attr(0), attr(1), attr(2), attr(3)],
+            front: self.front,
+        }
     }
 }
 
