@@ -51,7 +51,10 @@ pub fn shade_point(material: &Material, lights: &Lights, model: SpecularModel, p
     for light in &lights.lights {
         c += light_contribution(material, light, model, p, n, v);
     }
-    c
+    // Colours are only checked finite, so products may overflow: saturate at
+    // the largest float, so that no later weighting (Gouraud's b_i = 0) can
+    // make inf * 0 = NaN.
+    c.min(Vec3::splat(f32::MAX))
 }
 
 /// One light's `A_i S_i (ka La_i + diffuse_i + specular_i)`.
@@ -86,7 +89,8 @@ fn light_contribution(m: &Material, light: &Light, model: SpecularModel, p: Vec3
         SpecularModel::Blinn => (v + l).try_normalize().map_or(0.0, |h| n.dot(h)),
         SpecularModel::Phong => (2.0 * n_dot_l * n - l).dot(v),
     };
-    let specular = m.ks * light.specular * lobe.max(0.0).powf(m.shininess);
+    // The lobe first: where it is 0, an overflowing ks Ls must give 0, not inf * 0.
+    let specular = m.ks * (light.specular * lobe.max(0.0).powf(m.shininess));
     factor * (ambient + diffuse + specular)
 }
 

@@ -20,8 +20,11 @@ pub fn face_normal(p0: Vec3, p1: Vec3, p2: Vec3) -> Option<Vec3> {
 /// A normal that shading may use as it is: finite and of unit length, or
 /// `Vec3::ZERO`, which means 'fall back to the face normal' (SPEC.md).
 pub fn usable(n: Vec3) -> Vec3 {
-    if n.is_finite() {
-        n.try_normalize().unwrap_or(Vec3::ZERO)
+    // In f64, so that tiny (1e-30) and huge (3e38) normals keep their
+    // direction instead of under- or overflowing in the squared length.
+    let d = n.as_dvec3();
+    if d.is_finite() {
+        d.try_normalize().map_or(Vec3::ZERO, |u| u.as_vec3())
     } else {
         Vec3::ZERO
     }

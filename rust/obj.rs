@@ -109,13 +109,14 @@ fn check_lines(path: &Path, text: &str) -> Result<usize> {
     Ok(vertices)
 }
 
-/// Whether `p` lies inside the folder `dir` (both resolved lexically).
+/// Whether `p` (relative to `dir`) lies inside the folder `dir`: where it
+/// exists, after resolving links (a link inside may point outside); where it
+/// does not, by its components (it will fail to open with its own warning).
 fn inside_folder(dir: &Path, p: &Path) -> bool {
-    !p.is_absolute() && p.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
-        || std::fs::canonicalize(dir.join(p))
-            .ok()
-            .zip(std::fs::canonicalize(dir).ok())
-            .is_some_and(|(f, d)| f.starts_with(d))
+    match (std::fs::canonicalize(dir.join(p)), std::fs::canonicalize(dir)) {
+        (Ok(file), Ok(dir)) => file.starts_with(dir),
+        _ => !p.is_absolute() && p.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir)),
+    }
 }
 
 /// The MTL text without its statements whose numbers do not parse, and
