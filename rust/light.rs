@@ -46,8 +46,8 @@ fn check_unit_direction(what: &str, d: Vec3) -> Result<Vec3, String> {
     if !d.is_finite() {
         return Err(format!("{what} must be finite, got {:?}", d.to_array()));
     }
-    d.try_normalize()
-        .ok_or_else(|| format!("{what} must not be the zero vector"))
+    // In f64, so that tiny and huge (but finite, non-zero) directions normalise exactly.
+    d.as_dvec3().try_normalize().map(|u| u.as_vec3()).ok_or_else(|| format!("{what} must not be the zero vector"))
 }
 
 impl Material {
