@@ -20,6 +20,26 @@ pub struct Frame {
     pub linear: Option<Vec<f32>>,
     /// View-space distance along the camera axis, `inf` where empty, where asked for.
     pub depth: Option<Vec<f32>>,
+    /// The scene index of the triangle drawn at each pixel, -1 where none, where asked for.
+    pub ids: Option<Vec<i64>>,
+    /// What the renderer decided, mesh by mesh.
+    pub report: Vec<MeshReport>,
+    /// Where asked for, per scene triangle, Auto's bounds on the error of
+    /// flat and of Gouraud shading against Phong, in 8-bit levels
+    /// (interleaved flat, Gouraud; NaN for triangles not drawn).
+    pub error_bounds: Option<Vec<f32>>,
+}
+
+/// What was modelled for one mesh of the scene, and why (Scene.explain).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MeshReport {
+    pub triangles: usize,
+    /// Triangles set up (visible, not culled), by the mode drawn: flat, Gouraud, Phong.
+    pub drawn: [u64; 3],
+    /// Indices into the scene's lights of those that can reach the mesh.
+    pub lights_kept: Vec<usize>,
+    /// Those that cannot, with the reason.
+    pub lights_culled: Vec<(usize, String)>,
 }
 
 impl Frame {

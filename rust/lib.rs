@@ -3,6 +3,7 @@
 //! implements. This crate knows nothing of Python: `python.rs`, behind the
 //! `python` feature, is the only file that does.
 
+pub mod adaptive;
 pub mod camera;
 pub mod clip;
 pub mod error;

@@ -235,6 +235,30 @@ impl Light {
     }
 }
 
+/// Whether `light` can reach some point of the sphere (`centre`, `radius`):
+/// Err with the reason where it cannot (beyond its range, outside its cone).
+pub fn reaches(light: &Light, centre: Vec3, radius: f32) -> Result<(), &'static str> {
+    let (position, range) = match &light.kind {
+        LightKind::Directional { .. } => return Ok(()),
+        LightKind::Point { position, range, .. } | LightKind::Spot { position, range, .. } => (*position, *range),
+    };
+    let to = centre - position;
+    let dist = to.length();
+    if dist - radius > range {
+        return Err("the mesh lies beyond its range");
+    }
+    if let LightKind::Spot { direction, outer_deg, .. } = &light.kind {
+        if dist > radius {
+            // The sphere's angular radius seen from the light, against the cone's half angle.
+            let off_axis = (to / dist).dot(*direction).clamp(-1.0, 1.0).acos();
+            if off_axis - (radius / dist).asin() > (outer_deg * 0.5).to_radians() {
+                return Err("the mesh lies outside its cone");
+            }
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -258,6 +282,23 @@ mod tests {
         // theta == phi: a hard edge, no NaN from 0/0.
         assert_eq!(spot_factor(0.9, 0.9, 0.9, 1.0), 0.0);
         assert_eq!(spot_factor(0.9001, 0.9, 0.9, 1.0), 1.0);
+    }
+
+    #[test]
+    fn lights_that_cannot_reach_a_sphere_are_found() {
+        let c = LightColours { ambient: Vec3::ZERO, diffuse: Vec3::ONE, specular: Vec3::ONE };
+        let far = Light::point(Vec3::new(10.0, 0.0, 0.0), Attenuation::NONE, Some(5.0), c).unwrap();
+        assert!(reaches(&far, Vec3::ZERO, 1.0).is_err());
+        assert!(reaches(&far, Vec3::ZERO, 6.0).is_ok());
+        // A 20-degree cone pointing away from the sphere, and one pointing at it.
+        let away = Light::spot(Vec3::new(0.0, 5.0, 0.0), Vec3::Y, 20.0, 20.0, 1.0, Attenuation::NONE, None, c).unwrap();
+        assert!(reaches(&away, Vec3::ZERO, 1.0).is_err());
+        let at = Light::spot(Vec3::new(0.0, 5.0, 0.0), -Vec3::Y, 20.0, 20.0, 1.0, Attenuation::NONE, None, c).unwrap();
+        assert!(reaches(&at, Vec3::ZERO, 1.0).is_ok());
+        // Aimed 16.7 degrees beside the centre: the sphere (11.5 degrees of angular
+        // radius from the light) still reaches into the 10-degree half angle.
+        let beside = Light::spot(Vec3::new(0.0, 5.0, 0.0), Vec3::new(0.3, -1.0, 0.0), 20.0, 20.0, 1.0, Attenuation::NONE, None, c).unwrap();
+        assert!(reaches(&beside, Vec3::ZERO, 1.0).is_ok());
     }
 
     #[test]

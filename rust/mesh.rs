@@ -25,6 +25,8 @@ pub struct Mesh {
     pub material_ids: Vec<u32>,
     /// The mesh's own materials (from its MTL); empty means 'scene default'.
     pub materials: Vec<Material>,
+    /// (centre, radius) of a sphere around the used vertices, computed once.
+    sphere: (Vec3, f32),
 }
 
 /// Why an array mesh is invalid; the caller adds the file name where there is one.
@@ -76,6 +78,7 @@ impl Mesh {
                 (positions, indices, None, n, None)
             }
         };
+        let sphere = bounding_sphere(&positions, &indices);
         Ok(Mesh {
             positions,
             indices,
@@ -84,6 +87,7 @@ impl Mesh {
             crease_angle: crease,
             material_ids: vec![0; n_tris],
             materials: Vec::new(),
+            sphere,
         })
     }
 
@@ -102,31 +106,32 @@ impl Mesh {
 
     /// Axis-aligned bounds (min, max) of the vertices that triangles use.
     pub fn bounds(&self) -> (Vec3, Vec3) {
-        let mut lo = Vec3::splat(f32::INFINITY);
-        let mut hi = Vec3::splat(f32::NEG_INFINITY);
-        for t in &self.indices {
-            for &v in t {
-                let p = self.positions[v as usize];
-                lo = lo.min(p);
-                hi = hi.max(p);
-            }
-        }
-        (lo, hi)
+        bounds(&self.positions, &self.indices)
     }
 
     /// A sphere around the used vertices: the bounds' centre and the largest
     /// distance from it.
     pub fn bounding_sphere(&self) -> (Vec3, f32) {
-        let (lo, hi) = self.bounds();
-        let c = (lo + hi) * 0.5;
-        let r = self
-            .indices
-            .iter()
-            .flatten()
-            .map(|&v| (self.positions[v as usize] - c).length())
-            .fold(0.0f32, f32::max);
-        (c, r)
+        self.sphere
     }
+}
+
+fn bounds(positions: &[Vec3], indices: &[[u32; 3]]) -> (Vec3, Vec3) {
+    let mut lo = Vec3::splat(f32::INFINITY);
+    let mut hi = Vec3::splat(f32::NEG_INFINITY);
+    for &v in indices.iter().flatten() {
+        let p = positions[v as usize];
+        lo = lo.min(p);
+        hi = hi.max(p);
+    }
+    (lo, hi)
+}
+
+fn bounding_sphere(positions: &[Vec3], indices: &[[u32; 3]]) -> (Vec3, f32) {
+    let (lo, hi) = bounds(positions, indices);
+    let c = (lo + hi) * 0.5;
+    let r = indices.iter().flatten().map(|&v| (positions[v as usize] - c).length()).fold(0.0f32, f32::max);
+    (c, r)
 }
 
 #[cfg(test)]

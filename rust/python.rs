@@ -604,7 +604,7 @@ impl PyCamera {
 // ---------------------------------------------------------------- Scene and Frame
 
 /// Meshes with their materials, lights, the global ambient light and the background colour.
-#[pyclass(name = "Scene", module = "raster")]
+#[pyclass(name = "Scene", module = "raster", subclass)]
 pub struct PyScene {
     items: Vec<(Py<PyMesh>, Option<PyMaterial>)>,
     lights: Vec<PyObject>,
@@ -628,7 +628,8 @@ fn parse_shading(s: &str) -> PyResult<ShadingMode> {
         "flat" => Ok(ShadingMode::Flat),
         "gouraud" => Ok(ShadingMode::Gouraud),
         "phong" => Ok(ShadingMode::Phong),
-        _ => Err(invalid(format!("shading must be 'flat', 'gouraud' or 'phong', got {s:?}"))),
+        "auto" => Ok(ShadingMode::Auto),
+        _ => Err(invalid(format!("shading must be 'flat', 'gouraud', 'phong' or 'auto', got {s:?}"))),
     }
 }
 
@@ -689,7 +690,7 @@ impl PyScene {
 
     /// Render the scene to a Frame. The GIL is released while rendering, and
     /// Ctrl-C stops a long render within a fraction of a second.
-    #[pyo3(signature = (camera, width, height, shading="phong", specular="blinn", local_viewer=None, two_sided=false, cull_back_faces=false, threads=None, linear=false, depth=false))]
+    #[pyo3(signature = (camera, width, height, shading="phong", specular="blinn", local_viewer=None, two_sided=false, cull_back_faces=false, threads=None, linear=false, depth=false, ids=false, tolerance=1.0, error_bounds=false, dry_run=false))]
     #[allow(clippy::too_many_arguments)]
     fn render(
         &self,
@@ -705,6 +706,10 @@ impl PyScene {
         threads: Option<i64>,
         linear: bool,
         depth: bool,
+        ids: bool,
+        tolerance: f32,
+        error_bounds: bool,
+        dry_run: bool,
     ) -> PyResult<PyFrame> {
         let dim = |v: i64| u32::try_from(v).map_err(|_| invalid(format!("image size {width}x{height} is invalid: sides must be positive")));
         let threads = threads.map(|t| usize::try_from(t).map_err(|_| invalid(format!("threads must be positive, got {t}")))).transpose()?;
@@ -719,6 +724,10 @@ impl PyScene {
             threads,
             linear,
             depth,
+            ids,
+            tolerance,
+            error_bounds,
+            dry_run,
         };
         crate::render::check_size(settings.width, settings.height).map_err(to_py)?;
         let scene = Scene {
@@ -734,6 +743,12 @@ impl PyScene {
             rgb: Array3::from_shape_vec((h, w, 3), frame.rgb).expect("frame size").into_pyarray(py).unbind(),
             linear: frame.linear.map(|l| Array3::from_shape_vec((h, w, 3), l).expect("frame size").into_pyarray(py).unbind()),
             depth: frame.depth.map(|d| vec_to_array2(py, d, h, w).unbind()),
+            ids: frame.ids.map(|d| vec_to_array2(py, d, h, w).unbind()),
+            error_bounds: frame.error_bounds.map(|b| {
+                let n = b.len() / 2;
+                vec_to_array2(py, b, n, 2).unbind()
+            }),
+            report: frame.report.iter().map(|r| report_dict(py, r)).collect::<PyResult<_>>()?,
         })
     }
 
@@ -789,6 +804,28 @@ pub struct PyFrame {
     linear: Option<Py<PyArray3<f32>>>,
     #[pyo3(get)]
     depth: Option<Py<PyArray2<f32>>>,
+    /// (H, W) int64: the scene index of the triangle drawn at each pixel (the
+    /// meshes' triangles numbered in order), -1 where none; where asked for.
+    #[pyo3(get)]
+    ids: Option<Py<PyArray2<i64>>>,
+    /// (T, 2) float32: per scene triangle, the bounds on flat's and Gouraud's
+    /// error against Phong in 8-bit levels (NaN where not drawn); where asked for.
+    #[pyo3(get)]
+    error_bounds: Option<Py<PyArray2<f32>>>,
+    /// Per mesh, what the renderer decided: triangles drawn per mode, lights kept and culled.
+    #[pyo3(get)]
+    report: Vec<PyObject>,
+}
+
+fn report_dict(py: Python<'_>, r: &crate::frame::MeshReport) -> PyResult<PyObject> {
+    let d = pyo3::types::PyDict::new(py);
+    d.set_item("triangles", r.triangles)?;
+    for (mode, n) in ShadingMode::CONCRETE.iter().zip(r.drawn) {
+        d.set_item(mode.name(), n)?;
+    }
+    d.set_item("lights_kept", r.lights_kept.clone())?;
+    d.set_item("lights_culled", r.lights_culled.clone())?;
+    Ok(d.into_any().unbind())
 }
 
 #[pymethods]

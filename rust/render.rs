@@ -7,12 +7,13 @@
 use crate::camera::Camera;
 use crate::clip::{clip_triangle, outside_frustum, ClipPlanes, ClipVertex, MAX_CLIPPED};
 use crate::error::{Error, Result};
-use crate::frame::Frame;
-use crate::light::{Light, Material};
+use crate::adaptive::{self, ErrorBounds};
+use crate::frame::{Frame, MeshReport};
+use crate::light::{reaches, Light, Material};
 use crate::lighting::{Lights, SpecularModel, Viewer};
 use crate::mesh::Mesh;
 use crate::normals::face_normal;
-use crate::raster::scan::{scan_triangle, Band, PixelShader};
+use crate::raster::scan::{scan_triangle, Band};
 use crate::raster::setup::{prepare, to_window, Prepared};
 use crate::shade::{self, Corners, FlatShader, GouraudShader, PhongShader, ShadeContext, ShadingMode, Triangle};
 use crate::vertex::{self, Vertices};
@@ -63,6 +64,14 @@ pub struct RenderSettings {
     pub threads: Option<usize>,
     pub linear: bool,
     pub depth: bool,
+    /// The id buffer: which triangle is drawn at each pixel.
+    pub ids: bool,
+    /// Auto shading's tolerance, in 8-bit levels.
+    pub tolerance: f32,
+    /// Decide everything (modes, lights) but draw nothing: for `explain`.
+    pub dry_run: bool,
+    /// Report each drawn triangle's error bounds (adaptive.rs).
+    pub error_bounds: bool,
 }
 
 impl Default for RenderSettings {
@@ -78,7 +87,20 @@ impl Default for RenderSettings {
             threads: None,
             linear: false,
             depth: false,
+            ids: false,
+            tolerance: 1.0,
+            dry_run: false,
+            error_bounds: false,
         }
+    }
+}
+
+/// Reject a tolerance that is not a positive number of levels.
+fn check_tolerance(tolerance: f32) -> Result<()> {
+    if tolerance.is_finite() && tolerance > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::Invalid(format!("tolerance must be a positive number of 8-bit levels, got {tolerance}")))
     }
 }
 
@@ -117,6 +139,7 @@ fn thread_pool(threads: Option<usize>) -> Result<Arc<rayon::ThreadPool>> {
 /// stops the render within one batch of triangles, with `Error::Cancelled`.
 pub fn render(scene: &Scene, camera: &Camera, settings: &RenderSettings, cancel: &AtomicBool) -> Result<Frame> {
     check_size(settings.width, settings.height)?;
+    check_tolerance(settings.tolerance)?;
     thread_pool(settings.threads)?.install(|| render_in_pool(scene, camera, settings, cancel))
 }
 
@@ -124,9 +147,20 @@ pub fn render(scene: &Scene, camera: &Camera, settings: &RenderSettings, cancel:
 struct ChunkWork {
     tris: Vec<Triangle>,
     bins: Vec<Vec<u32>>,
+    /// Original triangles set up, by the mode they are drawn in.
+    drawn: [u64; 3],
+    /// Where asked for, each set-up triangle's id and error bounds.
+    bounds: Vec<(u32, ErrorBounds)>,
 }
 
 impl ChunkWork {
+    fn clear(&mut self) {
+        self.tris.clear();
+        self.bins.iter_mut().for_each(Vec::clear);
+        self.drawn = [0; 3];
+        self.bounds.clear();
+    }
+
     fn push(&mut self, t: Triangle) {
         let i = self.tris.len() as u32;
         let (first, last) = (t.setup.coverage.first_row as usize / BAND_ROWS, t.setup.coverage.last_row as usize / BAND_ROWS);
@@ -147,6 +181,8 @@ struct Assembly<'a> {
     settings: &'a RenderSettings,
     /// The item's material replaces the mesh's own.
     overridden: bool,
+    /// The scene id of the mesh's first triangle.
+    first_id: u32,
 }
 
 /// Index into the item's material table of triangle `f`'s material.
@@ -195,34 +231,59 @@ impl Assembly<'_> {
         }
     }
 
-    /// Finish the set-up of triangle `f`'s pieces that cover pixels, with
-    /// what shading needs, and hand them to `out`.
-    fn emit(&self, f: usize, idx: &[usize; 3], pieces: &[Option<Prepared>], out: &mut ChunkWork) {
+    /// Triangle `f` as shading sees it; None where it has zero area (SPEC.md:
+    /// not drawn).
+    fn corners(&self, f: usize, idx: &[usize; 3]) -> Option<Corners> {
         let (mesh, verts) = (self.mesh, self.verts);
         let [i0, i1, i2] = *idx;
         let positions = [mesh.positions[i0], mesh.positions[i1], mesh.positions[i2]];
-        // SPEC.md: a zero-area triangle is not drawn.
-        let Some(face) = face_normal(positions[0], positions[1], positions[2]) else { return };
+        let face = face_normal(positions[0], positions[1], positions[2])?;
         let material = material_index(mesh, self.overridden, f);
-        // Gouraud's vertex colours where the vertex stage could light them.
+        // Gouraud's vertex colours, where the vertex stage lit the vertex with this material.
         let colour = |i: usize| {
-            (self.mode == ShadingMode::Gouraud && verts.colour_material[i] == material && mesh.normals[i] != Vec3::ZERO).then(|| verts.colours[i])
+            (!verts.colours.is_empty() && verts.colour_material[i] == material && mesh.normals[i] != Vec3::ZERO).then(|| verts.colours[i])
         };
-        let corners = Corners {
+        Some(Corners {
             positions,
             normals: [mesh.normals[i0], mesh.normals[i1], mesh.normals[i2]],
             face_normal: face,
             material,
             colours: [colour(i0), colour(i1), colour(i2)],
-        };
-        let attr = |k: usize, i: usize| {
+        })
+    }
+
+    /// The mode a piece of a triangle is drawn in: the requested one, or
+    /// Auto's choice within the tolerance.
+    fn mode_for(&self, corners: &Corners, front: bool, bounds: Option<ErrorBounds>) -> ShadingMode {
+        match (self.mode, bounds) {
+            (ShadingMode::Auto, Some(b)) => b.choose(self.settings.tolerance),
+            (ShadingMode::Auto, None) => adaptive::error_bounds(self.ctx, corners, front).choose(self.settings.tolerance),
+            (mode, _) => mode,
+        }
+    }
+
+    /// Finish the set-up of triangle `f`'s pieces that cover pixels, with
+    /// what shading needs, and hand them to `out`.
+    fn emit(&self, f: usize, idx: &[usize; 3], pieces: &[Option<Prepared>], out: &mut ChunkWork) {
+        let Some(corners) = self.corners(f, idx) else { return };
+        let positions = corners.positions;
+        let attr = |k: usize| {
             let p = positions[k];
-            [p.x as f64, p.y as f64, p.z as f64, verts.view_depth[i]]
+            [p.x as f64, p.y as f64, p.z as f64, self.verts.view_depth[idx[k]]]
         };
-        let attrs = [attr(0, i0), attr(1, i1), attr(2, i2)];
+        let attrs = [attr(0), attr(1), attr(2)];
+        let mut counted = false;
+        let id = self.first_id + f as u32;
         for p in pieces.iter().flatten() {
-            let (a, b, face_normal) = shade::inputs(self.mode, self.ctx, &corners, p.front);
-            out.push(Triangle { setup: p.finish(&attrs), a, b, face_normal, material });
+            let bounds = self.settings.error_bounds.then(|| adaptive::error_bounds(self.ctx, &corners, p.front));
+            let mode = self.mode_for(&corners, p.front, bounds);
+            if !counted {
+                out.drawn[mode as usize] += 1;
+                out.bounds.extend(bounds.map(|b| (id, b)));
+                counted = true;
+            }
+            let (a, b, face_normal) = shade::inputs(mode, self.ctx, &corners, p.front);
+            out.push(Triangle { setup: p.finish(&attrs), a, b, face_normal, material: corners.material, mode, id });
         }
     }
 }
@@ -230,14 +291,22 @@ impl Assembly<'_> {
 /// Triangles a band walks between looks at the cancel flag.
 const CANCEL_EVERY: usize = 64;
 
-fn scan_bands<S: PixelShader<Triangle>>(bands: &mut [Band], chunks: &[ChunkWork], shader: &S, cancel: &AtomicBool) {
+/// Walk every band's triangles with the shader of each triangle's mode:
+/// chosen once per triangle, never per pixel.
+fn scan_bands(bands: &mut [Band], chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool) {
+    let phong = PhongShader(ctx);
     bands.par_iter_mut().enumerate().for_each(|(bi, band)| {
         for work in chunks {
             for (k, &t) in work.bins[bi].iter().enumerate() {
                 if k % CANCEL_EVERY == 0 && cancel.load(Ordering::Relaxed) {
                     return;
                 }
-                scan_triangle(&work.tris[t as usize], shader, band);
+                let tri = &work.tris[t as usize];
+                match tri.mode {
+                    ShadingMode::Flat => scan_triangle(tri, &FlatShader, band),
+                    ShadingMode::Gouraud => scan_triangle(tri, &GouraudShader, band),
+                    ShadingMode::Phong | ShadingMode::Auto => scan_triangle(tri, &phong, band),
+                }
             }
         }
     });
@@ -251,10 +320,15 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
     let mut zbuf = vec![0f32; pixels];
     let mut linear = settings.linear.then(|| vec![0f32; 3 * pixels]);
     let mut depth = settings.depth.then(|| vec![0f32; pixels]);
+    let mut ids = settings.ids.then(|| vec![0i64; pixels]);
+    let mut report = Vec::with_capacity(scene.items.len());
+    let total: usize = scene.items.iter().map(|i| i.mesh.indices.len()).sum();
+    let mut error_bounds = settings.error_bounds.then(|| vec![f32::NAN; 2 * total]);
     {
         let rows = BAND_ROWS * width;
         let mut lin = linear.as_deref_mut().map(|l| l.chunks_mut(3 * rows));
         let mut dep = depth.as_deref_mut().map(|d| d.chunks_mut(rows));
+        let mut id = ids.as_deref_mut().map(|d| d.chunks_mut(rows));
         let mut bands: Vec<Band> = rgb
             .chunks_mut(3 * rows)
             .zip(zbuf.chunks_mut(rows))
@@ -267,20 +341,35 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                 zbuf,
                 linear: lin.as_mut().and_then(|it| it.next()),
                 depth: dep.as_mut().and_then(|it| it.next()),
+                ids: id.as_mut().and_then(|it| it.next()),
             })
             .collect();
         bands.par_iter_mut().for_each(|b| b.clear(scene.background));
-        let lights = Lights { global_ambient: scene.ambient, lights: scene.lights.clone() };
         let local = settings.local_viewer.unwrap_or(camera.is_perspective());
         let viewer = if local { Viewer::Local(camera.eye.as_vec3()) } else { Viewer::Infinite(camera.back_axis()) };
         let view = camera.view();
         let proj = camera.projection_matrix(width as f64 / height as f64);
         let planes = ClipPlanes::new(settings.width, settings.height);
         let mut chunks: Vec<ChunkWork> =
-            (0..CHUNKS_PER_BATCH).map(|_| ChunkWork { tris: Vec::new(), bins: vec![Vec::new(); bands.len()] }).collect();
+            (0..CHUNKS_PER_BATCH).map(|_| ChunkWork { tris: Vec::new(), bins: vec![Vec::new(); bands.len()], drawn: [0; 3], bounds: Vec::new() }).collect();
         let default_material = [Material::default()];
+        let mut first_id = 0u32;
         for item in &scene.items {
             let mesh = &*item.mesh;
+            // Model no more than the mesh needs: lights that cannot reach its bounding sphere are left out.
+            let (centre, radius) = mesh.bounding_sphere();
+            let mut mesh_report = MeshReport { triangles: mesh.indices.len(), ..Default::default() };
+            let mut kept = Vec::with_capacity(scene.lights.len());
+            for (i, light) in scene.lights.iter().enumerate() {
+                match reaches(light, centre, radius) {
+                    Ok(()) => {
+                        kept.push(light.clone());
+                        mesh_report.lights_kept.push(i);
+                    }
+                    Err(why) => mesh_report.lights_culled.push((i, why.to_string())),
+                }
+            }
+            let lights = Lights { global_ambient: scene.ambient, lights: kept };
             let materials: &[Material] = match &item.material {
                 Some(m) => std::slice::from_ref(m),
                 None if !mesh.materials.is_empty() => &mesh.materials,
@@ -289,37 +378,47 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             let ctx = ShadeContext { materials, lights: &lights, model: settings.specular, viewer, two_sided: settings.two_sided };
             let overridden = item.material.is_some();
             let mut verts = vertex::transform(mesh, &view, &proj, &planes, settings.width, settings.height);
-            if settings.shading == ShadingMode::Gouraud {
+            if matches!(settings.shading, ShadingMode::Gouraud | ShadingMode::Auto) {
                 vertex::light_vertices(&mut verts, mesh, &ctx, |f| material_index(mesh, overridden, f));
             }
-            let asm = Assembly { mesh, verts: &verts, ctx: &ctx, mode: settings.shading, planes, settings, overridden };
+            let asm = Assembly { mesh, verts: &verts, ctx: &ctx, mode: settings.shading, planes, settings, overridden, first_id };
             let n = mesh.indices.len();
             for batch in (0..n).step_by(CHUNK * CHUNKS_PER_BATCH) {
                 if cancel.load(Ordering::Relaxed) {
                     return Err(Error::Cancelled);
                 }
                 chunks.par_iter_mut().enumerate().for_each(|(ci, work)| {
-                    work.tris.clear();
-                    work.bins.iter_mut().for_each(Vec::clear);
+                    work.clear();
                     let start = (batch + ci * CHUNK).min(n);
                     let end = (start + CHUNK).min(n);
                     for f in start..end {
                         asm.triangle(f, work);
                     }
                 });
-                match settings.shading {
-                    ShadingMode::Flat => scan_bands(&mut bands, &chunks, &FlatShader, cancel),
-                    ShadingMode::Gouraud => scan_bands(&mut bands, &chunks, &GouraudShader, cancel),
-                    ShadingMode::Phong => scan_bands(&mut bands, &chunks, &PhongShader(&ctx), cancel),
+                for work in &chunks {
+                    for (total, d) in mesh_report.drawn.iter_mut().zip(work.drawn) {
+                        *total += d;
+                    }
+                    if let Some(all) = error_bounds.as_mut() {
+                        for (id, b) in &work.bounds {
+                            all[2 * *id as usize] = b.flat;
+                            all[2 * *id as usize + 1] = b.gouraud;
+                        }
+                    }
+                }
+                if !settings.dry_run {
+                    scan_bands(&mut bands, &chunks, &ctx, cancel);
                 }
             }
+            first_id += n as u32;
+            report.push(mesh_report);
         }
     }
     // A band may have stopped early on the flag: never return a partial image.
     if cancel.load(Ordering::Relaxed) {
         return Err(Error::Cancelled);
     }
-    Ok(Frame { width: settings.width, height: settings.height, rgb, linear, depth })
+    Ok(Frame { width: settings.width, height: settings.height, rgb, linear, depth, ids, report, error_bounds })
 }
 
 #[cfg(test)]
@@ -430,8 +529,8 @@ mod tests {
         let lights = Lights::default();
         let materials = [Material::default()];
         let ctx = ShadeContext { materials: &materials, lights: &lights, model: SpecularModel::Blinn, viewer: Viewer::Infinite(Vec3::Z), two_sided: false };
-        let asm = Assembly { mesh, verts: &verts, ctx: &ctx, mode: ShadingMode::Flat, planes, settings: &settings, overridden: true };
-        let mut work = ChunkWork { tris: Vec::new(), bins: vec![Vec::new(); (h as usize).div_ceil(BAND_ROWS)] };
+        let asm = Assembly { mesh, verts: &verts, ctx: &ctx, mode: ShadingMode::Flat, planes, settings: &settings, overridden: true, first_id: 0 };
+        let mut work = ChunkWork { tris: Vec::new(), bins: vec![Vec::new(); (h as usize).div_ceil(BAND_ROWS)], drawn: [0; 3], bounds: Vec::new() };
         for f in 0..mesh.indices.len() {
             asm.triangle(f, &mut work);
         }

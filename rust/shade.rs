@@ -16,6 +16,22 @@ pub enum ShadingMode {
     Gouraud,
     /// Normals and positions interpolated, lit per pixel.
     Phong,
+    /// Per triangle, the cheapest of the three within an error tolerance (adaptive.rs).
+    Auto,
+}
+
+impl ShadingMode {
+    /// The three modes a triangle can be drawn in, in order of cost.
+    pub const CONCRETE: [ShadingMode; 3] = [ShadingMode::Flat, ShadingMode::Gouraud, ShadingMode::Phong];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ShadingMode::Flat => "flat",
+            ShadingMode::Gouraud => "gouraud",
+            ShadingMode::Phong => "phong",
+            ShadingMode::Auto => "auto",
+        }
+    }
 }
 
 /// Everything lighting needs that is fixed for a whole mesh.
@@ -48,12 +64,20 @@ pub struct Triangle {
     /// The face normal (flipped likewise): Phong's fallback.
     pub face_normal: Vec3,
     pub material: u32,
+    /// The mode this triangle is drawn in (never Auto).
+    pub mode: ShadingMode,
+    /// Its index in the scene (meshes' triangles numbered in order), for the id buffer.
+    pub id: u32,
 }
 
 impl Shaded for Triangle {
     #[inline(always)]
     fn setup(&self) -> &Setup {
         &self.setup
+    }
+    #[inline(always)]
+    fn id(&self) -> i64 {
+        self.id as i64
     }
 }
 
@@ -74,8 +98,9 @@ fn clamp01(c: Vec3) -> Vec3 {
     c.clamp(Vec3::ZERO, Vec3::ONE)
 }
 
-/// The shading inputs (a, b, face normal) of a triangle for `mode`, lit from
-/// the front or, where two-sided lighting applies to a back face, from behind.
+/// The shading inputs (a, b, face normal) of a triangle for `mode` (a
+/// concrete one: Auto has chosen before), lit from the front or, where
+/// two-sided lighting applies to a back face, from behind.
 pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool) -> ([Vec3; 3], [Vec3; 3], Vec3) {
     let flip = if front || !ctx.two_sided { 1.0 } else { -1.0 };
     let face = t.face_normal * flip;
@@ -94,7 +119,7 @@ pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool) -
             // SPEC.md: each vertex colour is clamped before interpolating, as GL does.
             (c.map(clamp01), c, face)
         }
-        ShadingMode::Phong => ([Vec3::ZERO; 3], [0, 1, 2].map(normal), face),
+        ShadingMode::Phong | ShadingMode::Auto => ([Vec3::ZERO; 3], [0, 1, 2].map(normal), face),
     }
 }
 

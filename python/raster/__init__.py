@@ -24,10 +24,10 @@ from ._raster import (
     Mesh,
     ObjError,
     PointLight,
-    Scene,
     SpotLight,
     write_png,
 )
+from .scene import Scene
 
 Light = Union[DirectionalLight, PointLight, SpotLight]
 Light.__doc__ = "Any of the three light types: DirectionalLight, PointLight or SpotLight."

@@ -1,7 +1,7 @@
 """Type stubs for the compiled core, ``raster._raster``."""
 
 from os import PathLike
-from typing import Literal, Optional, Sequence, Union
+from typing import Any, Literal, Optional, Sequence, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -232,7 +232,7 @@ class Scene:
         camera: Camera,
         width: int,
         height: int,
-        shading: Literal["flat", "gouraud", "phong"] = "phong",
+        shading: Literal["flat", "gouraud", "phong", "auto"] = "phong",
         specular: Literal["blinn", "phong"] = "blinn",
         local_viewer: Optional[bool] = None,
         two_sided: bool = False,
@@ -240,6 +240,10 @@ class Scene:
         threads: Optional[int] = None,
         linear: bool = False,
         depth: bool = False,
+        ids: bool = False,
+        tolerance: float = 1.0,
+        error_bounds: bool = False,
+        dry_run: bool = False,
     ) -> Frame: ...
 
 class Frame:
@@ -251,6 +255,12 @@ class Frame:
     def linear(self) -> Optional[npt.NDArray[np.float32]]: ...
     @property
     def depth(self) -> Optional[npt.NDArray[np.float32]]: ...
+    @property
+    def ids(self) -> Optional[npt.NDArray[np.int64]]: ...
+    @property
+    def error_bounds(self) -> Optional[npt.NDArray[np.float32]]: ...
+    @property
+    def report(self) -> list[dict[str, Any]]: ...
     @property
     def width(self) -> int: ...
     @property

@@ -19,6 +19,8 @@ pub struct Band<'a> {
     pub zbuf: &'a mut [f32],
     pub linear: Option<&'a mut [f32]>,
     pub depth: Option<&'a mut [f32]>,
+    /// The id of the triangle drawn at each pixel, -1 where none.
+    pub ids: Option<&'a mut [i64]>,
 }
 
 impl Band<'_> {
@@ -41,6 +43,9 @@ impl Band<'_> {
         }
         if let Some(d) = self.depth.as_deref_mut() {
             d.fill(f32::INFINITY);
+        }
+        if let Some(ids) = self.ids.as_deref_mut() {
+            ids.fill(-1);
         }
     }
 }
@@ -71,6 +76,8 @@ impl Fragment<'_> {
 /// A set-up triangle together with what its shader reads.
 pub trait Shaded {
     fn setup(&self) -> &Setup;
+    /// The id written to the id buffer.
+    fn id(&self) -> i64;
 }
 
 /// SPEC.md 'Conventions': 8-bit output is round(clamp(c, 0, 1) * 255).
@@ -114,6 +121,9 @@ pub fn scan_triangle<T: Shaded, S: PixelShader<T>>(tri: &T, shader: &S, band: &m
             }
             if let Some(d) = band.depth.as_deref_mut() {
                 d[i] = frag.attribute(VIEW_DEPTH);
+            }
+            if let Some(ids) = band.ids.as_deref_mut() {
+                ids[i] = tri.id();
             }
         }
     }
