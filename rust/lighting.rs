@@ -2,7 +2,7 @@
 //! shading mode: per vertex for Gouraud, once per triangle for flat, per pixel
 //! for Phong.
 
-use crate::light::{attenuation, spot_factor, Light, LightKind, Material};
+use crate::light::{attenuation, spot_factor, Attenuation, Light, LightKind, Material};
 use glam::Vec3;
 
 /// Which specular lobe to use (SPEC.md 'Lighting', 'Specular, two models').
@@ -66,11 +66,11 @@ fn light_contribution(m: &Material, light: &Light, model: SpecularModel, p: Vec3
         LightKind::Directional { direction } => (Some(-*direction), 1.0),
         LightKind::Point { position, attenuation: att, range } => {
             let (l, d) = towards(*position, p);
-            (l, attenuation(att, *range, d.max(1e-6)))
+            (l, attenuated(att, *range, d))
         }
         LightKind::Spot { position, direction, cos_inner, cos_outer, falloff, attenuation: att, range, .. } => {
             let (l, d) = towards(*position, p);
-            let a = attenuation(att, *range, d.max(1e-6));
+            let a = attenuated(att, *range, d);
             // At d = 0 the cone is undefined; the ambient term alone is kept, unshaped.
             let s = l.map_or(1.0, |l| spot_factor((-l).dot(*direction), *cos_inner, *cos_outer, *falloff));
             (l, a * s)
@@ -85,6 +85,10 @@ fn light_contribution(m: &Material, light: &Light, model: SpecularModel, p: Vec3
         return factor * ambient;
     }
     let diffuse = m.kd * light.diffuse * n_dot_l;
+    if m.ks == Vec3::ZERO {
+        // Model no more than the material needs: no lobe where nothing reflects it.
+        return factor * (ambient + diffuse);
+    }
     let lobe = match model {
         SpecularModel::Blinn => (v + l).try_normalize().map_or(0.0, |h| n.dot(h)),
         SpecularModel::Phong => (2.0 * n_dot_l * n - l).dot(v),
@@ -92,6 +96,17 @@ fn light_contribution(m: &Material, light: &Light, model: SpecularModel, p: Vec3
     // The lobe first: where it is 0, an overflowing ks Ls must give 0, not inf * 0.
     let specular = m.ks * (light.specular * lobe.max(0.0).powf(m.shininess));
     factor * (ambient + diffuse + specular)
+}
+
+/// The attenuation at distance `d` (at least 1e-6, SPEC.md), with no
+/// arithmetic where the light does not attenuate (1, 0, 0) and has no range.
+#[inline]
+fn attenuated(att: &Attenuation, range: f32, d: f32) -> f32 {
+    if *att == Attenuation::NONE && range == f32::INFINITY {
+        1.0
+    } else {
+        attenuation(att, range, d.max(1e-6))
+    }
 }
 
 /// Unit vector from `p` towards `position` and the distance; no direction where they coincide.
