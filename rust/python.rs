@@ -18,6 +18,7 @@ use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray2, PyReadonlyArray3,
 use pyo3::create_exception;
 use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyTypeError, PyUserWarning, PyValueError};
 use pyo3::prelude::*;
+use pyo3::PyClass;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -165,10 +166,6 @@ fn attenuation(a: (f32, f32, f32)) -> PyResult<Attenuation> {
     Attenuation::new(a.0, a.1, a.2).map_err(invalid)
 }
 
-fn colour_repr(l: &Light) -> String {
-    format!("diffuse={:?}, specular={:?}, ambient={:?}", v3(l.diffuse), v3(l.specular), v3(l.ambient))
-}
-
 fn range_of(r: f32) -> Option<f32> {
     r.is_finite().then_some(r)
 }
@@ -178,96 +175,109 @@ fn py_optional(v: Option<f32>) -> String {
     v.map_or_else(|| "None".to_string(), |v| format!("{v:?}"))
 }
 
+/// The base of the three light types: each light's ambient, diffuse and
+/// specular colours (SPEC.md's `La_i`, `Ld_i`, `Ls_i`).
+#[pyclass(name = "Light", module = "raster", frozen, subclass)]
+pub struct PyLight(Light);
+
+#[pymethods]
+impl PyLight {
+    #[getter]
+    fn diffuse(&self) -> (f32, f32, f32) {
+        v3(self.0.diffuse)
+    }
+    #[getter]
+    fn specular(&self) -> (f32, f32, f32) {
+        v3(self.0.specular)
+    }
+    #[getter]
+    fn ambient(&self) -> (f32, f32, f32) {
+        v3(self.0.ambient)
+    }
+    fn __repr__(&self) -> String {
+        let l = &self.0;
+        let colours = format!("diffuse={:?}, specular={:?}, ambient={:?}", v3(l.diffuse), v3(l.specular), v3(l.ambient));
+        match l.kind {
+            LightKind::Directional { direction } => format!("DirectionalLight(direction={:?}, {colours})", v3(direction)),
+            LightKind::Point { position, attenuation: a, range } => {
+                format!("PointLight(position={:?}, {colours}, attenuation={:?}, range={})", v3(position), (a.constant, a.linear, a.quadratic), py_optional(range_of(range)))
+            }
+            LightKind::Spot { position, direction, inner_deg, outer_deg, falloff, attenuation: a, range, .. } => format!(
+                "SpotLight(position={:?}, direction={:?}, inner={inner_deg:?}, outer={outer_deg:?}, falloff={falloff:?}, {colours}, attenuation={:?}, range={})",
+                v3(position),
+                v3(direction),
+                (a.constant, a.linear, a.quadratic),
+                py_optional(range_of(range))
+            ),
+        }
+    }
+}
+
+/// The parameters of a light's type, for the subclasses' getters.
+fn kind_of<T: PyClass<BaseType = PyLight>>(slf: &PyRef<'_, T>) -> LightKind {
+    slf.as_super().0.kind.clone()
+}
+
 /// A light infinitely far away, travelling along `direction`.
-#[pyclass(name = "DirectionalLight", module = "raster", frozen)]
-#[derive(Clone)]
-pub struct PyDirectionalLight(Light);
+#[pyclass(name = "DirectionalLight", module = "raster", frozen, extends = PyLight)]
+pub struct PyDirectionalLight;
 
 #[pymethods]
 impl PyDirectionalLight {
     #[new]
     #[pyo3(signature = (direction, diffuse=ColourArg::Grey(1.0), specular=None, ambient=ColourArg::Grey(0.0)))]
-    fn new(direction: [f32; 3], diffuse: ColourArg, specular: Option<ColourArg>, ambient: ColourArg) -> PyResult<Self> {
-        Light::directional(Vec3::from(direction), colours(diffuse, specular, ambient)).map(Self).map_err(invalid)
+    fn new(direction: [f32; 3], diffuse: ColourArg, specular: Option<ColourArg>, ambient: ColourArg) -> PyResult<(Self, PyLight)> {
+        let light = Light::directional(Vec3::from(direction), colours(diffuse, specular, ambient)).map_err(invalid)?;
+        Ok((Self, PyLight(light)))
     }
     #[getter]
-    fn direction(&self) -> (f32, f32, f32) {
-        match self.0.kind {
+    fn direction(slf: PyRef<'_, Self>) -> (f32, f32, f32) {
+        match kind_of(&slf) {
             LightKind::Directional { direction } => v3(direction),
             _ => unreachable!("a DirectionalLight holds a directional light"),
         }
     }
-    #[getter]
-    fn diffuse(&self) -> (f32, f32, f32) {
-        v3(self.0.diffuse)
-    }
-    #[getter]
-    fn specular(&self) -> (f32, f32, f32) {
-        v3(self.0.specular)
-    }
-    #[getter]
-    fn ambient(&self) -> (f32, f32, f32) {
-        v3(self.0.ambient)
-    }
-    fn __repr__(&self) -> String {
-        format!("DirectionalLight(direction={:?}, {})", self.direction(), colour_repr(&self.0))
-    }
 }
 
 /// A point light at `position`, attenuated by 1 / (c + l d + q d^2) and cut off beyond `range`.
-#[pyclass(name = "PointLight", module = "raster", frozen)]
-#[derive(Clone)]
-pub struct PyPointLight(Light);
+#[pyclass(name = "PointLight", module = "raster", frozen, extends = PyLight)]
+pub struct PyPointLight;
 
 #[pymethods]
 impl PyPointLight {
     #[new]
     #[pyo3(signature = (position, diffuse=ColourArg::Grey(1.0), specular=None, ambient=ColourArg::Grey(0.0), attenuation=(1.0, 0.0, 0.0), range=None))]
-    fn new(position: [f32; 3], diffuse: ColourArg, specular: Option<ColourArg>, ambient: ColourArg, attenuation: (f32, f32, f32), range: Option<f32>) -> PyResult<Self> {
-        Light::point(Vec3::from(position), self::attenuation(attenuation)?, range, colours(diffuse, specular, ambient)).map(Self).map_err(invalid)
+    fn new(position: [f32; 3], diffuse: ColourArg, specular: Option<ColourArg>, ambient: ColourArg, attenuation: (f32, f32, f32), range: Option<f32>) -> PyResult<(Self, PyLight)> {
+        let light = Light::point(Vec3::from(position), self::attenuation(attenuation)?, range, colours(diffuse, specular, ambient)).map_err(invalid)?;
+        Ok((Self, PyLight(light)))
     }
     #[getter]
-    fn position(&self) -> (f32, f32, f32) {
-        match self.0.kind {
-            LightKind::Point { position, .. } => v3(position),
-            _ => unreachable!("a PointLight holds a point light"),
+    fn position(slf: PyRef<'_, Self>) -> (f32, f32, f32) {
+        point_parts(&kind_of(&slf)).0
+    }
+    #[getter]
+    fn attenuation(slf: PyRef<'_, Self>) -> (f32, f32, f32) {
+        point_parts(&kind_of(&slf)).1
+    }
+    #[getter]
+    fn range(slf: PyRef<'_, Self>) -> Option<f32> {
+        point_parts(&kind_of(&slf)).2
+    }
+}
+
+/// Position, attenuation and range of a point or spot light.
+fn point_parts(kind: &LightKind) -> ((f32, f32, f32), (f32, f32, f32), Option<f32>) {
+    match *kind {
+        LightKind::Point { position, attenuation: a, range } | LightKind::Spot { position, attenuation: a, range, .. } => {
+            (v3(position), (a.constant, a.linear, a.quadratic), range_of(range))
         }
-    }
-    #[getter]
-    fn attenuation(&self) -> (f32, f32, f32) {
-        match self.0.kind {
-            LightKind::Point { attenuation: a, .. } => (a.constant, a.linear, a.quadratic),
-            _ => unreachable!("a PointLight holds a point light"),
-        }
-    }
-    #[getter]
-    fn range(&self) -> Option<f32> {
-        match self.0.kind {
-            LightKind::Point { range, .. } => range_of(range),
-            _ => unreachable!("a PointLight holds a point light"),
-        }
-    }
-    #[getter]
-    fn diffuse(&self) -> (f32, f32, f32) {
-        v3(self.0.diffuse)
-    }
-    #[getter]
-    fn specular(&self) -> (f32, f32, f32) {
-        v3(self.0.specular)
-    }
-    #[getter]
-    fn ambient(&self) -> (f32, f32, f32) {
-        v3(self.0.ambient)
-    }
-    fn __repr__(&self) -> String {
-        format!("PointLight(position={:?}, {}, attenuation={:?}, range={})", self.position(), colour_repr(&self.0), self.attenuation(), py_optional(self.range()))
+        LightKind::Directional { .. } => unreachable!("only point and spot lights have a position"),
     }
 }
 
 /// A spot light: Direct3D's cone with full angles `inner` <= `outer` (degrees) and `falloff`.
-#[pyclass(name = "SpotLight", module = "raster", frozen)]
-#[derive(Clone)]
-pub struct PySpotLight(Light);
+#[pyclass(name = "SpotLight", module = "raster", frozen, extends = PyLight)]
+pub struct PySpotLight;
 
 #[pymethods]
 impl PySpotLight {
@@ -285,79 +295,53 @@ impl PySpotLight {
         ambient: ColourArg,
         attenuation: (f32, f32, f32),
         range: Option<f32>,
-    ) -> PyResult<Self> {
-        Light::spot(Vec3::from(position), Vec3::from(direction), inner, outer, falloff, self::attenuation(attenuation)?, range, colours(diffuse, specular, ambient))
-            .map(Self)
-            .map_err(invalid)
+    ) -> PyResult<(Self, PyLight)> {
+        let light = Light::spot(Vec3::from(position), Vec3::from(direction), inner, outer, falloff, self::attenuation(attenuation)?, range, colours(diffuse, specular, ambient))
+            .map_err(invalid)?;
+        Ok((Self, PyLight(light)))
     }
     #[getter]
-    fn position(&self) -> (f32, f32, f32) {
-        self.parts().0
+    fn position(slf: PyRef<'_, Self>) -> (f32, f32, f32) {
+        point_parts(&kind_of(&slf)).0
     }
     #[getter]
-    fn direction(&self) -> (f32, f32, f32) {
-        self.parts().1
+    fn attenuation(slf: PyRef<'_, Self>) -> (f32, f32, f32) {
+        point_parts(&kind_of(&slf)).1
     }
     #[getter]
-    fn inner(&self) -> f32 {
-        self.parts().2
+    fn range(slf: PyRef<'_, Self>) -> Option<f32> {
+        point_parts(&kind_of(&slf)).2
     }
     #[getter]
-    fn outer(&self) -> f32 {
-        self.parts().3
+    fn direction(slf: PyRef<'_, Self>) -> (f32, f32, f32) {
+        spot_cone(&kind_of(&slf)).0
     }
     #[getter]
-    fn falloff(&self) -> f32 {
-        self.parts().4
+    fn inner(slf: PyRef<'_, Self>) -> f32 {
+        spot_cone(&kind_of(&slf)).1
     }
     #[getter]
-    fn attenuation(&self) -> (f32, f32, f32) {
-        self.parts().5
+    fn outer(slf: PyRef<'_, Self>) -> f32 {
+        spot_cone(&kind_of(&slf)).2
     }
     #[getter]
-    fn range(&self) -> Option<f32> {
-        self.parts().6
-    }
-    #[getter]
-    fn diffuse(&self) -> (f32, f32, f32) {
-        v3(self.0.diffuse)
-    }
-    #[getter]
-    fn specular(&self) -> (f32, f32, f32) {
-        v3(self.0.specular)
-    }
-    #[getter]
-    fn ambient(&self) -> (f32, f32, f32) {
-        v3(self.0.ambient)
-    }
-    fn __repr__(&self) -> String {
-        let (p, d, i, o, f, a, r) = self.parts();
-        format!("SpotLight(position={p:?}, direction={d:?}, inner={i:?}, outer={o:?}, falloff={f:?}, {}, attenuation={a:?}, range={})", colour_repr(&self.0), py_optional(r))
+    fn falloff(slf: PyRef<'_, Self>) -> f32 {
+        spot_cone(&kind_of(&slf)).3
     }
 }
 
-type SpotParts = ((f32, f32, f32), (f32, f32, f32), f32, f32, f32, (f32, f32, f32), Option<f32>);
-
-impl PySpotLight {
-    fn parts(&self) -> SpotParts {
-        match self.0.kind {
-            LightKind::Spot { position, direction, inner_deg, outer_deg, falloff, attenuation: a, range, .. } => {
-                (v3(position), v3(direction), inner_deg, outer_deg, falloff, (a.constant, a.linear, a.quadratic), range_of(range))
-            }
-            _ => unreachable!("a SpotLight holds a spot light"),
-        }
+/// Axis, inner and outer angles and falloff of a spot light.
+fn spot_cone(kind: &LightKind) -> ((f32, f32, f32), f32, f32, f32) {
+    match *kind {
+        LightKind::Spot { direction, inner_deg, outer_deg, falloff, .. } => (v3(direction), inner_deg, outer_deg, falloff),
+        _ => unreachable!("a SpotLight holds a spot light"),
     }
 }
 
 fn light_of(obj: &Bound<'_, PyAny>) -> PyResult<Light> {
-    if let Ok(l) = obj.downcast::<PyDirectionalLight>() {
-        Ok(l.get().0.clone())
-    } else if let Ok(l) = obj.downcast::<PyPointLight>() {
-        Ok(l.get().0.clone())
-    } else if let Ok(l) = obj.downcast::<PySpotLight>() {
-        Ok(l.get().0.clone())
-    } else {
-        Err(PyTypeError::new_err(format!("expected a DirectionalLight, PointLight or SpotLight, got {}", obj.get_type().name()?)))
+    match obj.downcast::<PyLight>() {
+        Ok(l) => Ok(l.get().0.clone()),
+        Err(_) => Err(PyTypeError::new_err(format!("expected a DirectionalLight, PointLight or SpotLight, got {}", obj.get_type().name()?))),
     }
 }
 
@@ -878,6 +862,7 @@ fn py_write_png(py: Python<'_>, path: PathBuf, rgb: PyReadonlyArray3<'_, u8>) ->
 #[pymodule]
 fn _raster(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyMaterial>()?;
+    m.add_class::<PyLight>()?;
     m.add_class::<PyDirectionalLight>()?;
     m.add_class::<PyPointLight>()?;
     m.add_class::<PySpotLight>()?;

@@ -14,12 +14,11 @@ implementation of the same pipeline, for checking.
 (64, 64, 3)
 """
 
-from typing import Union
-
 from ._raster import (
     Camera,
     DirectionalLight,
     Frame,
+    Light,
     Material,
     Mesh,
     ObjError,
@@ -29,8 +28,6 @@ from ._raster import (
 )
 from .scene import Scene
 
-Light = Union[DirectionalLight, PointLight, SpotLight]
-Light.__doc__ = "Any of the three light types: DirectionalLight, PointLight or SpotLight."
 
 __version__ = "0.1.0"
 
