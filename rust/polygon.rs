@@ -30,13 +30,25 @@ pub fn triangulate(poly: &[Vec3], out: &mut Vec<[usize; 3]>) {
     ear_clip(&q, out);
 }
 
+/// Point-in-triangle tests ear clipping may spend on one polygon: simple
+/// polygons need far fewer, but a self-intersecting one (which has no right
+/// answer) can need a cubic number, and one long `f` line in an untrusted
+/// file must not stall the loader. Past it, what is left is fanned.
+const EAR_TEST_BUDGET: usize = 20_000_000;
+
 /// Ear clipping of a counter-clockwise polygon in the plane.
 fn ear_clip(q: &[DVec2], out: &mut Vec<[usize; 3]>) {
     let mut left: Vec<usize> = (0..q.len()).collect();
     let cross = |a: DVec2, b: DVec2, c: DVec2| (b - a).perp_dot(c - a);
     let mut i = 0;
     let mut misses = 0;
+    let mut spent = 0usize;
     while left.len() > 3 {
+        if spent > EAR_TEST_BUDGET {
+            out.extend((1..left.len() - 1).map(|k| [left[0], left[k], left[k + 1]]));
+            return;
+        }
+        spent += left.len();
         let m = left.len();
         let (a, b, c) = (left[(i + m - 1) % m], left[i % m], left[(i + 1) % m]);
         let convex = cross(q[a], q[b], q[c]) > 0.0;
@@ -79,6 +91,23 @@ mod tests {
         triangulate(&poly, &mut t);
         assert_eq!(t.len(), 998);
         assert!(t.iter().all(|t| t[0] == 0));
+    }
+
+    #[test]
+    fn self_intersecting_polygons_triangulate_in_bounded_time() {
+        // A 6000-vertex scribble: no right answer, but at most EAR_TEST_BUDGET
+        // tests (then a fan of the rest), and n - 2 triangles.
+        let mut x = 0x2545f4914f6cdd1du64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f32 / (1u64 << 53) as f32
+        };
+        let poly: Vec<Vec3> = (0..6000).map(|_| Vec3::new(next(), next(), 0.0)).collect();
+        let mut t = Vec::new();
+        triangulate(&poly, &mut t);
+        assert_eq!(t.len(), 5998);
     }
 
     #[test]
