@@ -14,7 +14,7 @@ use crate::lighting::{Lights, SpecularModel, Viewer};
 use crate::mesh::Mesh;
 use crate::normals::face_normal;
 use crate::raster::scan::{scan_triangle, Band};
-use crate::raster::setup::{prepare, to_window, Prepared};
+use crate::raster::setup::{prepare, to_window, Needs, Prepared};
 use crate::shade::{self, Corners, FlatShader, GouraudShader, PhongShader, ShadeContext, ShadingMode, Triangle};
 use crate::vertex::{self, Vertices};
 use glam::{DVec3, DVec4, Vec3};
@@ -283,7 +283,12 @@ impl Assembly<'_> {
                 counted = true;
             }
             let (a, b, face_normal) = shade::inputs(mode, self.ctx, &corners, p.front);
-            out.push(Triangle { setup: p.finish(&attrs), a, b, face_normal, material: corners.material, mode, id });
+            let needs = Needs {
+                weights: mode != ShadingMode::Flat,
+                position: mode == ShadingMode::Phong,
+                view_depth: self.settings.depth,
+            };
+            out.push(Triangle { setup: p.finish(&attrs, needs), a, b, face_normal, material: corners.material, mode, id });
         }
     }
 }

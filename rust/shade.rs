@@ -112,14 +112,15 @@ pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool) -
             ([clamp01(c); 3], [c; 3], face)
         }
         ShadingMode::Gouraud => {
-            let c = [0, 1, 2].map(|k| match t.colours[k] {
+            let colour = |k: usize| match t.colours[k] {
                 Some((f, b)) => if flip > 0.0 { f } else { b },
                 None => ctx.light(t.material, t.positions[k], normal(k)),
-            });
+            };
+            let c = [colour(0), colour(1), colour(2)];
             // SPEC.md: each vertex colour is clamped before interpolating, as GL does.
-            (c.map(clamp01), c, face)
+            ([clamp01(c[0]), clamp01(c[1]), clamp01(c[2])], c, face)
         }
-        ShadingMode::Phong | ShadingMode::Auto => ([Vec3::ZERO; 3], [0, 1, 2].map(normal), face),
+        ShadingMode::Phong | ShadingMode::Auto => ([Vec3::ZERO; 3], [normal(0), normal(1), normal(2)], face),
     }
 }
 

@@ -291,27 +291,42 @@ pub fn prepare(v: [WindowVertex; 3], bary: [DVec3; 3], width: i32, height: i32, 
     // Order the vertices so that the interior is on the positive side of every edge.
     let (v, bary) = if area < 0 { ([v[0], v[2], v[1]], [bary[0], bary[2], bary[1]]) } else { (v, bary) };
     let edges = [Edge::new(&v[1], &v[2]), Edge::new(&v[2], &v[0]), Edge::new(&v[0], &v[1])];
-    let steps = edges.map(|e| {
+    let step = |e: &Edge| {
         let per_row = SUBPIXEL * e.b;
         match e.a.signum() {
             1 => [(-per_row).div_euclid(SUBPIXEL * e.a), (-per_row).rem_euclid(SUBPIXEL * e.a)],
             -1 => [per_row.div_euclid(-SUBPIXEL * e.a), per_row.rem_euclid(-SUBPIXEL * e.a)],
             _ => [per_row, 0],
         }
-    });
+    };
+    let steps = [step(&edges[0]), step(&edges[1]), step(&edges[2])];
     let coverage = Coverage { edges, steps, first_row: first_row as i32, last_row: last_row as i32, width };
     Some(Prepared { coverage, v, bary, area: area.abs(), first_col, last_col, front })
 }
 
+/// Which interpolation planes a triangle's pixels read: depth is always
+/// tested; the rest only where the shading mode or an output uses them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Needs {
+    /// The barycentric weights `u` and `q` (Gouraud's colours, Phong's normals).
+    pub weights: bool,
+    /// The world position planes (Phong).
+    pub position: bool,
+    /// The view depth plane and `q` (the depth output).
+    pub view_depth: bool,
+}
+
 impl Prepared {
-    /// The interpolation planes, given the original vertices' attributes.
-    pub fn finish(&self, attrs: &[VertexAttributes; 3]) -> Setup {
+    /// The interpolation planes that `needs` asks for (the others are left
+    /// zero), given the original vertices' attributes.
+    pub fn finish(&self, attrs: &[VertexAttributes; 3], needs: Needs) -> Setup {
         let (v, bary, cov) = (&self.v, &self.bary, &self.coverage);
         // Screen-space barycentrics lambda_k = E_k / area: 1 at vertex k, with
         // per-pixel gradients 256 (a, b) / area (edge k is opposite vertex k).
         let s = SUBPIXEL as f64;
         let area = self.area as f64;
-        let grad = cov.edges.map(|e| (e.a as f64 * s / area, e.b as f64 * s / area));
+        let [e0, e1, e2] = &cov.edges;
+        let grad = [(e0.a as f64 * s / area, e0.b as f64 * s / area), (e1.a as f64 * s / area, e1.b as f64 * s / area), (e2.a as f64 * s / area, e2.b as f64 * s / area)];
         let (x0, y0) = (v[0].x as f64 / s, v[0].y as f64 / s);
         // The origin: vertex 0 moved into the covered rows' and columns' centres.
         let ox = x0.clamp(self.first_col as f64 + 0.5, self.last_col as f64 + 0.5);
@@ -327,15 +342,31 @@ impl Prepared {
         // Each (clipped) vertex's attribute, from the original vertices', over w.
         let attr_over_w = |k: usize, j: usize| (bary[k].x * attrs[0][j] + bary[k].y * attrs[1][j] + bary[k].z * attrs[2][j]) * inv_w[k];
         let attr = |j: usize| plane([attr_over_w(0, j), attr_over_w(1, j), attr_over_w(2, j)]);
-        Setup {
+        let none = Plane::default();
+        let mut setup = Setup {
             coverage: *cov,
             origin: [ox as f32, oy as f32],
             z: plane([v[0].z, v[1].z, v[2].z]),
-            u: [weight(0), weight(1), weight(2)],
-            q: plane(inv_w),
-            attr: [attr(0), attr(1), attr(2), attr(3)],
+            u: [none; 3],
+            q: none,
+            attr: [none; ATTRIBUTES],
             front: self.front,
+        };
+        if needs.weights || needs.position || needs.view_depth {
+            setup.q = plane(inv_w);
         }
+        if needs.weights {
+            setup.u = [weight(0), weight(1), weight(2)];
+        }
+        if needs.position {
+            setup.attr[0] = attr(0);
+            setup.attr[1] = attr(1);
+            setup.attr[2] = attr(2);
+        }
+        if needs.view_depth {
+            setup.attr[3] = attr(3);
+        }
+        setup
     }
 }
 
@@ -355,7 +386,7 @@ mod tests {
     fn coverage_counts(tris: &[[WindowVertex; 3]], w: i32, h: i32) -> Vec<u32> {
         let mut count = vec![0u32; (w * h) as usize];
         for t in tris {
-            let Some(s) = prepare(*t, B, w, h, false).map(|p| p.finish(&A)) else { continue };
+            let Some(s) = prepare(*t, B, w, h, false).map(|p| p.finish(&A, Needs { weights: true, position: true, view_depth: true })) else { continue };
             let mut walk = s.coverage.walk(s.coverage.first_row);
             for y in s.coverage.first_row..=s.coverage.last_row {
                 let (x0, x1) = s.coverage.span(y);
