@@ -46,8 +46,13 @@ impl ErrorBounds {
         }
     }
 
-    const UNKNOWN: ErrorBounds = ErrorBounds { flat: f32::INFINITY, gouraud: f32::INFINITY };
+    /// No bound: the triangle is drawn in Phong.
+    pub const UNKNOWN: ErrorBounds = ErrorBounds { flat: f32::INFINITY, gouraud: f32::INFINITY };
 }
+
+/// The smallest triangle (in pixels) auto computes bounds for: the bounds cost
+/// about as much as lighting a few pixels, so below this Phong is cheaper.
+pub const MIN_PIXELS: f64 = 4.0;
 
 /// Bounds on a non-negative quantity along any unit-speed straight line in
 /// the triangle: its value lies in `[lo, hi]`, `|v'| <= d1`, `|v''| <= d2`.
@@ -122,19 +127,28 @@ fn angle(a: DVec3, b: DVec3) -> f64 {
     a.dot(b).clamp(-1.0, 1.0).acos()
 }
 
+/// The interval of `cos(t)` for `t` within `wobble` of the angle between unit
+/// vectors `a` and `b` (clamped to [0, pi]), without an inverse cosine:
+/// `cos(mid -+ w) = cos mid cos w +- sin mid sin w`, with `cos mid = a.b` and
+/// `sin mid = |a x b|`.
+fn cosine_interval(a: DVec3, b: DVec3, wobble: f64) -> (f64, f64) {
+    if wobble >= std::f64::consts::PI {
+        return (-1.0, 1.0);
+    }
+    let (c0, s0) = (a.dot(b).clamp(-1.0, 1.0), a.cross(b).length().min(1.0));
+    let (sw, cw) = wobble.sin_cos();
+    // mid > w where cos mid < cos w; mid + w > pi where sin(mid + w) < 0.
+    let hi = if c0 < cw { c0 * cw + s0 * sw } else { 1.0 };
+    let lo = if s0 * cw + c0 * sw < 0.0 { -1.0 } else { c0 * cw - s0 * sw };
+    (lo.max(-1.0), hi.min(1.0))
+}
+
 /// The cosine between two directions over the triangle: its value interval
 /// (from the cone angles) and derivative bounds (`(a.b)' = a'.b + a.b'`, and
 /// `(a.b)'' = a''.b + 2 a'.b' + a.b''`).
 fn cosine(a: &Direction, b: &Direction, extra_spread: f64) -> Jet {
-    let mid = angle(a.at_centre, b.at_centre);
-    let wobble = a.spread + b.spread + extra_spread;
-    Jet {
-        lo: (mid + wobble).min(std::f64::consts::PI).cos(),
-        hi: (mid - wobble).max(0.0).cos(),
-        d1: a.d1 + b.d1,
-        d2: a.d2 + 2.0 * a.d1 * b.d1 + b.d2,
-        smooth: true,
-    }
+    let (lo, hi) = cosine_interval(a.at_centre, b.at_centre, a.spread + b.spread + extra_spread);
+    Jet { lo, hi, d1: a.d1 + b.d1, d2: a.d2 + 2.0 * a.d1 * b.d1 + b.d2, smooth: true }
 }
 
 /// `max(w, 0)^p` of a cosine jet (the specular lobe, or a spot ramp).
@@ -147,16 +161,19 @@ fn power(w: Jet, p: f64) -> Jet {
         return Jet::constant(0.0);
     }
     let (lo, hi) = (w.lo.max(0.0), w.hi);
-    let value = Jet { lo: lo.powf(p), hi: hi.powf(p), d1: 0.0, d2: 0.0, smooth: false };
+    // One power at each end: w^(p-2), then w^(p-1) and w^p by multiplying.
+    let (lo_2, hi_2) = (if lo > 0.0 { lo.powf(p - 2.0) } else { 0.0 }, hi.powf(p - 2.0));
+    let value = Jet { lo: lo_2 * lo * lo, hi: hi_2 * hi * hi, d1: 0.0, d2: 0.0, smooth: false };
     let straddles = w.lo <= 0.0;
     if !w.smooth || (straddles && p < 2.0) {
         // A kink at w = 0 (p < 2 has an unbounded or jumping second derivative there).
         return value;
     }
-    // F' = p w^(p-1), F'' = p (p-1) w^(p-2): monotone in w, so bounded at an end.
-    let end_max = |k: f64| if k >= 0.0 { hi.powf(k) } else if lo > 0.0 { lo.powf(k) } else { f64::INFINITY };
-    let f1 = p * end_max(p - 1.0);
-    let f2 = (p * (p - 1.0)).abs() * end_max(p - 2.0);
+    // F' = p w^(p-1), F'' = p (p-1) w^(p-2): monotone in w, so bounded at an end
+    // (the upper one for exponents >= 0, the lower one, > 0 here, for negative ones).
+    let (f1_end, f2_end) = (if p >= 1.0 { hi_2 * hi } else { lo_2 * lo }, if p >= 2.0 { hi_2 } else { lo_2 });
+    let f1 = p * f1_end;
+    let f2 = (p * (p - 1.0)).abs() * f2_end;
     Jet { d1: f1 * w.d1, d2: f2 * w.d1 * w.d1 + f1 * w.d2, smooth: true, ..value }
 }
 
@@ -318,9 +335,10 @@ fn light_terms(
         let unknown = Jet { lo: 0.0, hi: 1.0, d1: 0.0, d2: 0.0, smooth: false };
         match model {
             SpecularModel::Blinn => {
-                // H = (L + V)/|L + V|: |H'| <= |h'|/|h|, |H''| <= |h''|/|h| + 2|h'|^2/|h|^2.
-                let gap = angle(to_light.at_centre, viewer.at_centre) + to_light.spread + viewer.spread;
-                let h_min = 2.0 * (0.5 * gap.min(std::f64::consts::PI)).cos();
+                // H = (L + V)/|L + V|: |H'| <= |h'|/|h|, |H''| <= |h''|/|h| + 2|h'|^2/|h|^2,
+                // with |h| = 2 cos(gap / 2) = sqrt(2 + 2 cos gap) for the widest gap between L and V.
+                let cos_gap = cosine_interval(to_light.at_centre, viewer.at_centre, to_light.spread + viewer.spread).0;
+                let h_min = (2.0 + 2.0 * cos_gap).max(0.0).sqrt();
                 let Some(h0) = (to_light.at_centre + viewer.at_centre).try_normalize() else { return unknown };
                 if h_min < 1e-3 {
                     return unknown;
@@ -338,12 +356,12 @@ fn light_terms(
                 // R.V = 2 (N.L)(N.V) - L.V; R stays within twice N's spread plus
                 // L's of the reflection of L about N's axis.
                 let r0 = (2.0 * normal.at_centre.dot(to_light.at_centre) * normal.at_centre - to_light.at_centre).normalize_or_zero();
-                let mid = angle(r0, viewer.at_centre);
                 let wobble = 2.0 * (normal.spread + extra) + to_light.spread + viewer.spread;
+                let (lo, hi) = cosine_interval(r0, viewer.at_centre, wobble);
                 let (nl, nv, lv) = (cosine(normal, &to_light, 0.0), cosine(normal, viewer, 0.0), cosine(&to_light, viewer, 0.0));
                 let r_dot_v = Jet {
-                    lo: (mid + wobble).min(std::f64::consts::PI).cos(),
-                    hi: (mid - wobble).max(0.0).cos(),
+                    lo,
+                    hi,
                     d1: 2.0 * (nl.d1 + nv.d1) + lv.d1,
                     d2: 2.0 * (nl.d2 + 2.0 * nl.d1 * nv.d1 + nv.d2) + lv.d2,
                     smooth: true,

@@ -254,12 +254,26 @@ impl Assembly<'_> {
 
     /// The mode a piece of a triangle is drawn in: the requested one, or
     /// Auto's choice within the tolerance.
-    fn mode_for(&self, corners: &Corners, front: bool, bounds: Option<ErrorBounds>) -> ShadingMode {
+    fn mode_for(&self, bounds: Option<ErrorBounds>) -> ShadingMode {
         match (self.mode, bounds) {
             (ShadingMode::Auto, Some(b)) => b.choose(self.settings.tolerance),
-            (ShadingMode::Auto, None) => adaptive::error_bounds(self.ctx, corners, front).choose(self.settings.tolerance),
+            (ShadingMode::Auto, None) => ShadingMode::Phong,
             (mode, _) => mode,
         }
+    }
+
+    /// Auto's bounds for a piece, where they are worth computing: on a piece
+    /// of fewer than `adaptive::MIN_PIXELS` pixels, Phong costs less than the
+    /// bounds would (and is exact), so none are computed (`ErrorBounds::UNKNOWN`).
+    fn bounds_for(&self, corners: &Corners, piece: &Prepared) -> Option<ErrorBounds> {
+        let wanted = self.mode == ShadingMode::Auto || self.settings.error_bounds;
+        wanted.then(|| {
+            if piece.pixel_area() < adaptive::MIN_PIXELS {
+                ErrorBounds::UNKNOWN
+            } else {
+                adaptive::error_bounds(self.ctx, corners, piece.front)
+            }
+        })
     }
 
     /// Finish the set-up of triangle `f`'s pieces that cover pixels, with
@@ -275,8 +289,8 @@ impl Assembly<'_> {
         let mut counted = false;
         let id = self.first_id + f as u32;
         for p in pieces.iter().flatten() {
-            let bounds = self.settings.error_bounds.then(|| adaptive::error_bounds(self.ctx, &corners, p.front));
-            let mode = self.mode_for(&corners, p.front, bounds);
+            let bounds = self.bounds_for(&corners, p);
+            let mode = self.mode_for(bounds);
             if !counted {
                 out.drawn[mode as usize] += 1;
                 out.bounds.extend(bounds.map(|b| (id, b)));

@@ -3,10 +3,10 @@ hand on the exact surface, and the seed lecture's qualitative claims about
 the three shading modes, measured.
 
 Every test runs twice, on the Rust core (``Scene.render``) and on the NumPy
-reference (``raster.reference.render``). The truth is computed here, from the
-camera's public parameters (an independent pinhole model, ``rays`` and
-``project``) and SPEC.md's formulas; nothing is read back from either
-renderer's internals. Values are compared on the unclamped ``linear`` output.
+reference (``raster.reference.render``). The truth is computed from the
+camera's public parameters (an independent pinhole model,
+``raster.analytic.rays`` and ``project``) and SPEC.md's formulas; nothing is
+read back from either renderer's internals. Values are compared on the unclamped ``linear`` output.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import pytest
 
 import raster
 import raster.reference
+from raster.analytic import hit_unit_sphere, project, rays, unit
 
 RENDERERS = {
     "core": lambda scene, *args, **kw: scene.render(*args, **kw),
@@ -31,56 +32,8 @@ def render(request):
 
 
 # ------------------------------------------------------------- exact geometry
-
-
-def unit(v):
-    v = np.asarray(v, dtype=np.float64)
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
-
-
-def basis(camera):
-    """gluLookAt's axes: eye, right s, up u, forward f."""
-    eye, target, up = (np.array(v, dtype=np.float64) for v in (camera.eye, camera.target, camera.up))
-    f = unit(target - eye)
-    s = unit(np.cross(f, up))
-    return eye, s, np.cross(s, f), f
-
-
-def rays(camera, width, height):
-    """Origin and unit direction (H, W, 3) of the ray through every pixel centre."""
-    eye, s, u, f = basis(camera)
-    x = ((np.arange(width) + 0.5) / width * 2 - 1)[None, :, None]
-    y = (1 - (np.arange(height) + 0.5) / height * 2)[:, None, None]
-    if camera.is_orthographic:
-        hy = camera.height / 2
-        origin = eye + x * (hy * width / height) * s + y * hy * u
-        return origin, np.broadcast_to(f, origin.shape)
-    t = math.tan(math.radians(camera.fov) / 2)
-    direction = unit(f + x * (t * width / height) * s + y * t * u)
-    return np.broadcast_to(eye, direction.shape), direction
-
-
-def project(camera, p, width, height):
-    """Window position (x right, y down, in pixels) of world points ``p`` (..., 3)."""
-    eye, s, u, f = basis(camera)
-    q = np.asarray(p, dtype=np.float64) - eye
-    if camera.is_orthographic:
-        hy = camera.height / 2
-        x, y = q @ s / (hy * width / height), q @ u / hy
-    else:
-        t = math.tan(math.radians(camera.fov) / 2)
-        z = q @ f
-        x, y = q @ s / (z * t * width / height), q @ u / (z * t)
-    return np.stack([(x + 1) * width / 2, (1 - y) * height / 2], axis=-1)
-
-
-def hit_unit_sphere(origin, direction):
-    """The nearest hit of each ray with the exact unit sphere at the origin (NaN where it misses)."""
-    b = (origin * direction).sum(-1)
-    disc = b * b - ((origin * origin).sum(-1) - 1.0)
-    with np.errstate(invalid="ignore"):
-        t = -b - np.sqrt(disc)
-    return np.where((disc >= 0)[..., None], origin + t[..., None] * direction, np.nan)
+# The pinhole model and the exact sphere live in raster.analytic (the
+# benchmark's ground truth uses them too).
 
 
 def lambert_scene(mesh, to_light, kd=0.8):

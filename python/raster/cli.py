@@ -2,6 +2,7 @@
 
     raster render model.obj -o model.png      # or just: raster model.obj -o model.png
     raster demo -o demo.png
+    raster bench -o DIR                       # speed against accuracy (raster.bench)
 
 Bad input is one line on stderr naming the problem and exit status 2, and
 no output file is written. Warnings (a broken MTL) are one line each.
@@ -21,7 +22,7 @@ import numpy as np
 from . import Camera, DirectionalLight, Light, Material, Mesh, ObjError, PointLight, Scene, SpotLight, write_png
 from .demo import render_demo
 
-SUBCOMMANDS = ("render", "demo")
+SUBCOMMANDS = ("render", "demo", "bench")
 
 LIGHT_SYNTAX = """\
 light syntax (repeat --light for several; colours default to white):
@@ -128,7 +129,9 @@ def key_light(camera: Camera) -> DirectionalLight:
 def add_render_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", type=Path, help="an OBJ file (its MTL is read too)")
     p.add_argument("-o", "--output", type=Path, required=True, help="the PNG file to write")
-    p.add_argument("--shading", choices=("flat", "gouraud", "phong"), default="phong", help="shading mode (default: phong)")
+    p.add_argument("--shading", choices=("flat", "gouraud", "phong", "auto"), default="phong", help="shading mode; auto picks the cheapest per triangle within --tolerance (default: phong)")
+    p.add_argument("--tolerance", type=float, default=1.0, help="auto shading's error tolerance against phong, in 8-bit levels (default: 1)")
+    p.add_argument("--explain", action="store_true", help="print what will be modelled and why (modes per mesh, lights kept and culled, passes) before rendering")
     p.add_argument("--specular", choices=("blinn", "phong"), default="blinn", help="specular model (default: blinn)")
     p.add_argument("--local-viewer", action=argparse.BooleanOptionalAction, default=None, help="local viewer (default: on for perspective, off for --ortho)")
     p.add_argument("--size", type=str, default="1024x1024", help="image size WxH (default: 1024x1024)")
@@ -152,7 +155,7 @@ def build_parser() -> Parser:
     parser = Parser(
         prog="raster",
         description="Render OBJ meshes to PNG on the CPU: flat, Gouraud or Phong shading, no GPU or display needed.",
-        epilog="A bare 'raster model.obj -o model.png' means 'raster render'.\n\n" + RENDER_EXAMPLES + "  raster demo -o demo.png\n",
+        epilog="A bare 'raster model.obj -o model.png' means 'raster render'.\n\n" + RENDER_EXAMPLES + "  raster demo -o demo.png\n  raster bench --quick -o bench-out\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
@@ -174,7 +177,24 @@ def build_parser() -> Parser:
     demo.add_argument("-o", "--output", type=Path, required=True, help="the PNG file to write")
     demo.add_argument("--size", type=str, default="512x512", help="size of each of the three panels WxH (default: 512x512)")
     demo.add_argument("--threads", type=int, help="render threads (default: all cores)")
+    bench = sub.add_parser(
+        "bench",
+        help="time every shading method against its error (writes a chart, a CSV and a Markdown table)",
+        description="Speed against accuracy: every shading method's time per frame against its error versus the exact "
+        "surface, on spheres and a torus tessellated from about 100 to 1,000,000 triangles, beside the NumPy reference "
+        "and Mesa's llvmpipe where present. The full study takes about 15 minutes on two cores.",
+        epilog="examples:\n  raster bench --quick -o /tmp/bench     # a smoke test, seconds\n  raster bench -o docs/bench             # the full study",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    bench_module().add_arguments(bench)
     return parser
+
+
+def bench_module():
+    """raster.bench, imported when the parser is built (it needs only NumPy)."""
+    from . import bench
+
+    return bench
 
 
 def camera_for(mesh: Mesh, args: argparse.Namespace, aspect: float) -> Camera:
@@ -209,18 +229,18 @@ def run_render(args: argparse.Namespace) -> None:
     if args.color is not None or args.shininess is not None:
         material = Material(kd=colour(args.color) if args.color else 0.8, shininess=32.0 if args.shininess is None else args.shininess)
     scene.add(mesh, material)
-    frame = scene.render(
-        camera,
-        w,
-        h,
+    options = dict(
         shading=args.shading,
         specular=args.specular,
         local_viewer=args.local_viewer,
         two_sided=args.two_sided,
         cull_back_faces=args.cull,
         threads=args.threads,
+        tolerance=args.tolerance,
     )
-    frame.save(args.output)
+    if args.explain:
+        print(scene.explain(camera, w, h, **options))
+    scene.render(camera, w, h, **options).save(args.output)
 
 
 def run_demo(args: argparse.Namespace) -> None:
@@ -228,7 +248,12 @@ def run_demo(args: argparse.Namespace) -> None:
     write_png(args.output, render_demo(w, h, threads=args.threads))
 
 
-COMMANDS: dict[str, Callable[[argparse.Namespace], None]] = {"render": run_render, "demo": run_demo}
+def run_bench(args: argparse.Namespace) -> None:
+    bench = bench_module()
+    bench.run_study(bench.options_from(args))
+
+
+COMMANDS: dict[str, Callable[[argparse.Namespace], None]] = {"render": run_render, "demo": run_demo, "bench": run_bench}
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

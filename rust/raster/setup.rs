@@ -317,6 +317,11 @@ pub struct Needs {
 }
 
 impl Prepared {
+    /// The triangle's area in pixels.
+    pub fn pixel_area(&self) -> f64 {
+        self.area as f64 / (2 * SUBPIXEL * SUBPIXEL) as f64
+    }
+
     /// The interpolation planes that `needs` asks for (the others are left
     /// zero), given the original vertices' attributes.
     pub fn finish(&self, attrs: &[VertexAttributes; 3], needs: Needs) -> Setup {

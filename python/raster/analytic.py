@@ -1,0 +1,200 @@
+"""The exact surfaces that SPEC.md's 'Accuracy reference' measures against.
+
+A pinhole model built from the camera's public parameters (``rays``,
+``project``) casts the ray through every pixel centre; ``hit_unit_sphere``
+and ``hit_torus`` intersect it with the exact sphere or torus (not a mesh);
+``exact_image`` lights that point and its exact normal with SPEC.md's
+equations, through :mod:`raster.reference`'s lighting functions, unclamped.
+Nothing here reads either renderer's internals, so the tests and the
+benchmark (``raster.bench``) can hold both renderers to it.
+
+>>> import raster
+>>> camera = raster.Camera.perspective((0, 0, 5))
+>>> origin, direction = rays(camera, 3, 3)
+>>> p = hit_unit_sphere(origin, direction)
+>>> [round(float(c), 9) for c in p[1, 1]]   # the centre pixel's ray meets the sphere at +z
+[0.0, 0.0, 1.0]
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Optional, Tuple
+
+import numpy as np
+
+from . import _raster, reference
+
+__all__ = [
+    "basis",
+    "exact_image",
+    "hit_torus",
+    "hit_unit_sphere",
+    "project",
+    "rays",
+    "torus_distance",
+    "torus_normal",
+    "unit",
+]
+
+Array = np.ndarray
+
+
+def unit(v) -> Array:
+    """``v / |v|`` along the last axis, in float64."""
+    v = np.asarray(v, dtype=np.float64)
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def basis(camera: _raster.Camera) -> Tuple[Array, Array, Array, Array]:
+    """gluLookAt's axes: eye, right s, up u, forward f."""
+    eye, target, up = (np.array(v, dtype=np.float64) for v in (camera.eye, camera.target, camera.up))
+    f = unit(target - eye)
+    s = unit(np.cross(f, up))
+    return eye, s, np.cross(s, f), f
+
+
+def rays(camera: _raster.Camera, width: int, height: int) -> Tuple[Array, Array]:
+    """Origin and unit direction (H, W, 3) of the ray through every pixel centre."""
+    eye, s, u, f = basis(camera)
+    x = ((np.arange(width) + 0.5) / width * 2 - 1)[None, :, None]
+    y = (1 - (np.arange(height) + 0.5) / height * 2)[:, None, None]
+    if camera.is_orthographic:
+        hy = camera.height / 2
+        origin = eye + x * (hy * width / height) * s + y * hy * u
+        return origin, np.broadcast_to(f, origin.shape)
+    t = math.tan(math.radians(camera.fov) / 2)
+    direction = unit(f + x * (t * width / height) * s + y * t * u)
+    return np.broadcast_to(eye, direction.shape), direction
+
+
+def project(camera: _raster.Camera, p, width: int, height: int) -> Array:
+    """Window position (x right, y down, in pixels) of world points ``p`` (..., 3)."""
+    eye, s, u, f = basis(camera)
+    q = np.asarray(p, dtype=np.float64) - eye
+    if camera.is_orthographic:
+        hy = camera.height / 2
+        x, y = q @ s / (hy * width / height), q @ u / hy
+    else:
+        t = math.tan(math.radians(camera.fov) / 2)
+        z = q @ f
+        x, y = q @ s / (z * t * width / height), q @ u / (z * t)
+    return np.stack([(x + 1) * width / 2, (1 - y) * height / 2], axis=-1)
+
+
+# ------------------------------------------------------------------ sphere
+
+
+def hit_unit_sphere(origin: Array, direction: Array) -> Array:
+    """The nearest hit of each ray with the exact unit sphere at the origin (NaN where it misses)."""
+    b = (origin * direction).sum(-1)
+    disc = b * b - ((origin * origin).sum(-1) - 1.0)
+    with np.errstate(invalid="ignore"):
+        t = -b - np.sqrt(disc)
+    return np.where((disc >= 0)[..., None], origin + t[..., None] * direction, np.nan)
+
+
+# ------------------------------------------------------------------- torus
+# raster.Mesh.torus(major, minor, ...): the ring of tube centres lies in the
+# y = 0 plane, around the y axis, at distance ``major`` from it.
+
+
+def torus_distance(p: Array, major: float, minor: float) -> Array:
+    """The exact signed Euclidean distance from points ``p`` (..., 3) to the torus (negative inside)."""
+    ring = np.hypot(p[..., 0], p[..., 2]) - major
+    return np.hypot(ring, p[..., 1]) - minor
+
+
+def torus_normal(p: Array, major: float) -> Array:
+    """The exact outward unit normal at points ``p`` on the torus: away from the nearest tube centre."""
+    radial = np.stack([p[..., 0], np.zeros(p.shape[:-1]), p[..., 2]], axis=-1)
+    return unit(p - major * unit(radial))
+
+
+def _enter_bounding_sphere(o: Array, d: Array, radius: float) -> Tuple[Array, Array, Array]:
+    """Where rays (unit ``d``) enter and leave the sphere of ``radius`` at the origin, and whether they meet it."""
+    b = (o * d).sum(-1)
+    disc = b * b - ((o * o).sum(-1) - radius * radius)
+    root = np.sqrt(np.maximum(disc, 0.0))
+    return np.maximum(-b - root, 0.0), -b + root, disc > 0
+
+
+def hit_torus(
+    origin: Array, direction: Array, major: float, minor: float, tolerance: float = 1e-10, max_steps: int = 20000
+) -> Array:
+    """The nearest hit of each ray (unit ``direction``) with the exact torus (NaN where it misses).
+
+    Sphere tracing: the exact distance ``torus_distance(p)`` is a step that
+    can never cross the surface, so ``t`` rises towards the *first* root of
+    the torus's quartic and stays below it (the bracketing: nothing is hit
+    before ``t``). Rays are marched from where they enter the bounding sphere
+    (radius ``major + minor``) until the distance is below ``tolerance``
+    (a hit) or they leave it (a miss); converged rays are dropped from the
+    batch, so the few slow grazing rays cost little. Then Newton steps on the
+    distance along the ray, ``t -= D / (grad D . d)``, polish each hit where
+    the ray meets the surface at more than about 6 degrees (elsewhere the
+    marched point, already within ``tolerance`` of the surface, is kept). A
+    ray passing within ``tolerance`` of the surface counts as a hit.
+    """
+    shape = direction.shape[:-1]
+    o = np.broadcast_to(origin, direction.shape).reshape(-1, 3).astype(np.float64)
+    d = direction.reshape(-1, 3).astype(np.float64)
+    t_in, t_out, meets = _enter_bounding_sphere(o, d, major + minor)
+    t = np.full(len(d), np.nan)
+    active = np.nonzero(meets)[0]
+    t_ray = t_in[active]
+    for _ in range(max_steps):
+        if len(active) == 0:
+            break
+        dist = torus_distance(o[active] + t_ray[:, None] * d[active], major, minor)
+        hit = dist < tolerance
+        t[active[hit]] = t_ray[hit]
+        going = ~hit & (t_ray <= t_out[active])
+        active, t_ray = active[going], t_ray[going] + dist[going]
+    hits = np.nonzero(np.isfinite(t))[0]
+    t[hits] = _polish_torus_hits(o[hits], d[hits], t[hits], major, minor)
+    p = o + t[:, None] * d
+    return p.reshape(shape + (3,))
+
+
+def _polish_torus_hits(o: Array, d: Array, t: Array, major: float, minor: float, steps: int = 3) -> Array:
+    """Newton on ``D(t) = torus_distance(o + t d)`` where the ray is not grazing (``|grad D . d| > 0.1``)."""
+    for _ in range(steps):
+        p = o + t[:, None] * d
+        slope = (torus_normal(p, major) * d).sum(-1)  # grad D is the unit normal
+        steep = np.abs(slope) > 0.1
+        step = torus_distance(p, major, minor) / np.where(steep, slope, 1.0)
+        t = np.where(steep, t - step, t)
+    return t
+
+
+# ----------------------------------------------------------- exact shading
+
+
+def exact_image(
+    scene: _raster.Scene,
+    camera: _raster.Camera,
+    width: int,
+    height: int,
+    points: Array,
+    normals: Array,
+    specular: str = "blinn",
+    local_viewer: Optional[bool] = None,
+    material: Optional[_raster.Material] = None,
+) -> Array:
+    """SPEC.md's unclamped colour (H, W, 3) at exact surface ``points`` with exact unit ``normals``
+    (both (H, W, 3), NaN where the ray misses, which stays NaN), lit by the scene's lights
+    with ``material`` (default: the scene's first mesh's override material, else raster's default)."""
+    if material is None:
+        material = (scene.meshes[0][1] if scene.meshes else None) or _raster.Material()
+    if local_viewer is None:
+        local_viewer = not camera.is_orthographic
+    hit = np.isfinite(points).all(-1).reshape(-1)
+    P = points.reshape(-1, 3)[hit]
+    N = normals.reshape(-1, 3)[hit]
+    eye, target = (np.array(v, dtype=np.float64) for v in (camera.eye, camera.target))
+    V = reference.viewer(P, eye, target, local_viewer)
+    surface = reference.surface([material], np.zeros(len(P), dtype=np.int64))
+    out = np.full((width * height, 3), np.nan)
+    out[hit] = reference.shade(scene, surface, specular, P, N, V)
+    return out.reshape(height, width, 3)

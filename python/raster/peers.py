@@ -1,0 +1,427 @@
+"""Other renderers that a user could pick instead of raster, for ``raster.bench``.
+
+The one peer here is Mesa's **llvmpipe**: OpenGL on the CPU, through a
+headless EGL context (``moderngl``, surfaceless, no display), with GLSL
+shaders that implement SPEC.md's lighting for the three shading modes:
+
+* flat: every corner of a triangle carries the triangle's centroid and face
+  normal (``flat`` attributes); the vertex shader lights that point once.
+* gouraud: the vertex shader lights each vertex with its vertex normal; the
+  colours are clamped to [0, 1] (for 8-bit output) and interpolated.
+* phong: the world position and the normal are interpolated, renormalised
+  and lit per fragment.
+
+The viewer vector is explicit (``normalize(eye - P)`` with the local viewer,
+the camera's +z axis without), attributes are interpolated perspective-
+correctly (GL's default ``smooth``), depth is tested ``less``. The camera
+matrices are raster's own (``Camera.view_matrix``, ``projection_matrix``),
+and the vertex normals are the mesh's (``Mesh.vertex_normals``), so the only
+differences from raster are GL's rasterisation and float32 shading.
+
+This module imports without GL. :func:`llvmpipe` raises
+:class:`PeerUnavailable` with the reason where moderngl or Mesa's EGL is
+missing; Debian needs ``apt-get install libegl1 libegl-mesa0
+libgl1-mesa-dri libgbm1`` and ``pip install 'raster[peers]'`` (moderngl).
+
+>>> import raster, raster.peers
+>>> try:
+...     gl = raster.peers.llvmpipe(threads=2)
+... except raster.peers.PeerUnavailable as e:
+...     gl = None          # e says why, e.g. "moderngl is not installed"
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Dict, List, Optional, Tuple
+
+import numpy as np
+
+from . import _raster
+
+__all__ = ["GLFrame", "GLScene", "Llvmpipe", "PeerUnavailable", "llvmpipe"]
+
+MAX_LIGHTS = 8
+
+
+class PeerUnavailable(RuntimeError):
+    """A peer renderer that cannot run here; the message says why."""
+
+
+class PeerUnsupported(ValueError):
+    """A scene or option the peer's shaders do not implement."""
+
+
+@dataclass
+class GLFrame:
+    """A peer's image: ``rgb`` (H, W, 3) uint8 for 8-bit frames; ``linear``
+    (H, W, 3) float32 unclamped and ``covered`` (H, W) bool for linear ones."""
+
+    rgb: Optional[np.ndarray]
+    linear: Optional[np.ndarray]
+    covered: Optional[np.ndarray]
+
+
+# ------------------------------------------------------------------ shaders
+
+LIGHTING_GLSL = """
+const int MAX_LIGHTS = %(max_lights)d;
+uniform vec3 eye;              // camera position (local viewer)
+uniform vec3 view_axis;        // camera +z (infinite viewer)
+uniform bool local_viewer;
+uniform bool blinn;
+uniform vec3 global_ambient;
+uniform vec3 ka;
+uniform vec3 kd;
+uniform vec3 ks;
+uniform vec3 ke;
+uniform float shininess;
+uniform int num_lights;
+uniform vec4 light_position[MAX_LIGHTS];     // w = 1: point at xyz; w = 0: directional, xyz towards the light
+uniform vec3 light_diffuse[MAX_LIGHTS];
+uniform vec3 light_specular[MAX_LIGHTS];
+uniform vec3 light_ambient[MAX_LIGHTS];
+uniform vec3 light_attenuation[MAX_LIGHTS];  // c, l, q
+uniform float light_range[MAX_LIGHTS];       // < 0: no range
+
+float glossy(float x) {
+    // max(x, 0)^p, with 0^0 = 1 (GLSL leaves pow(0, 0) undefined)
+    return shininess == 0.0 ? 1.0 : pow(max(x, 0.0), shininess);
+}
+
+// SPEC.md 'Total colour': C = ke + ka La + sum_i A_i (ka La_i + diffuse_i + specular_i), unclamped.
+vec3 shade(vec3 P, vec3 N) {
+    vec3 V = local_viewer ? normalize(eye - P) : view_axis;
+    vec3 C = ke + ka * global_ambient;
+    for (int i = 0; i < num_lights; ++i) {
+        vec3 L = light_position[i].xyz;
+        float A = 1.0;
+        bool defined = true;
+        if (light_position[i].w != 0.0) {
+            vec3 to = light_position[i].xyz - P;
+            float d = length(to);
+            defined = d > 0.0;
+            L = defined ? to / d : vec3(0.0);
+            float dd = max(d, 1e-6);
+            vec3 att = light_attenuation[i];
+            A = 1.0 / (att.x + dd * (att.y + dd * att.z));
+            if (light_range[i] >= 0.0 && dd > light_range[i]) A = 0.0;
+        }
+        vec3 c = ka * light_ambient[i];
+        float n_dot_l = dot(N, L);
+        if (defined && n_dot_l > 0.0) {
+            c += kd * light_diffuse[i] * n_dot_l;
+            float s;
+            if (blinn) {
+                vec3 h = V + L;
+                float lh = length(h);
+                s = lh > 0.0 ? dot(N, h / lh) : 0.0;
+            } else {
+                s = dot(2.0 * n_dot_l * N - L, V);
+            }
+            c += ks * light_specular[i] * glossy(s);
+        }
+        C += A * c;
+    }
+    return C;
+}
+""" % {"max_lights": MAX_LIGHTS}
+
+VERTEX = {
+    "flat": """
+in vec3 in_pos;
+in vec3 in_centroid;
+in vec3 in_face;
+uniform mat4 mvp;
+flat out vec3 colour;
+void main() {
+    gl_Position = mvp * vec4(in_pos, 1.0);
+    colour = shade(in_centroid, in_face);   // the same on all three corners
+}
+""",
+    "gouraud": """
+in vec3 in_pos;
+in vec3 in_normal;
+uniform mat4 mvp;
+uniform bool clamp_vertex;
+out vec3 colour;
+void main() {
+    gl_Position = mvp * vec4(in_pos, 1.0);
+    colour = shade(in_pos, in_normal);
+    if (clamp_vertex) colour = clamp(colour, 0.0, 1.0);
+}
+""",
+    "phong": """
+in vec3 in_pos;
+in vec3 in_normal;
+uniform mat4 mvp;
+out vec3 world_pos;
+out vec3 normal;
+void main() {
+    gl_Position = mvp * vec4(in_pos, 1.0);
+    world_pos = in_pos;
+    normal = in_normal;
+}
+""",
+}
+
+FRAGMENT = {
+    "flat": """
+flat in vec3 colour;
+out vec4 frag;
+void main() { frag = vec4(colour, 1.0); }
+""",
+    "gouraud": """
+in vec3 colour;
+out vec4 frag;
+void main() { frag = vec4(colour, 1.0); }
+""",
+    "phong": """
+in vec3 world_pos;
+in vec3 normal;
+out vec4 frag;
+void main() { frag = vec4(shade(world_pos, normalize(normal)), 1.0); }
+""",
+}
+
+
+def shader_sources(shading: str) -> Tuple[str, str]:
+    """The (vertex, fragment) GLSL 3.30 sources of one shading mode."""
+    header = "#version 330\n"
+    vertex = header + (LIGHTING_GLSL if shading != "phong" else "") + VERTEX[shading]
+    fragment = header + (LIGHTING_GLSL if shading == "phong" else "") + FRAGMENT[shading]
+    return vertex, fragment
+
+
+# --------------------------------------------------------------- the scene
+
+
+def flat_vertices(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """One vertex per triangle corner (F*3, 9) float32: position, the triangle's
+    centroid and its face normal (float64 ``normalize(cross(p1 - p0, p2 - p0))``)."""
+    p = positions.astype(np.float64)[indices]  # (F, 3, 3)
+    face = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    length = np.linalg.norm(face, axis=1, keepdims=True)
+    face = np.divide(face, length, out=np.zeros_like(face), where=length > 0)
+    centroid = p.sum(1) / 3.0
+    per_corner = lambda a: np.repeat(a[:, None, :], 3, axis=1)
+    return np.concatenate([p, per_corner(centroid), per_corner(face)], axis=2).reshape(-1, 9).astype(np.float32)
+
+
+def mesh_material(mesh: _raster.Mesh, override: Optional[_raster.Material]) -> _raster.Material:
+    """The one material the peer draws a mesh with."""
+    if override is not None:
+        return override
+    materials = mesh.materials
+    if len(materials) > 1:
+        raise PeerUnsupported("the GL peer draws one material per mesh; give the mesh an override material")
+    return materials[0] if materials else _raster.Material()
+
+
+class GLScene:
+    """A raster.Scene uploaded to the GL context once (vertex and index buffers);
+    :meth:`render` then draws it with any camera, size and shading mode."""
+
+    def __init__(self, gl: "Llvmpipe", scene: _raster.Scene):
+        self.gl = gl
+        self.scene = scene
+        self.lights = scene.lights
+        for light in self.lights:
+            if isinstance(light, _raster.SpotLight):
+                raise PeerUnsupported("the GL peer implements point and directional lights, not spot lights")
+        if len(self.lights) > MAX_LIGHTS:
+            raise PeerUnsupported(f"the GL peer takes at most {MAX_LIGHTS} lights")
+        ctx = gl.ctx
+        self.meshes: List[dict] = []
+        for mesh, override in scene.meshes:
+            positions = np.asarray(mesh.positions, dtype=np.float32)
+            indices = np.asarray(mesh.indices, dtype=np.uint32).reshape(-1, 3)
+            normals = np.asarray(mesh.vertex_normals, dtype=np.float32)
+            self.meshes.append(
+                {
+                    "material": mesh_material(mesh, override),
+                    "smooth": ctx.buffer(np.concatenate([positions, normals], axis=1).tobytes()),
+                    "index": ctx.buffer(indices.tobytes()),
+                    "flat": ctx.buffer(flat_vertices(positions, indices).tobytes()),
+                    "vaos": {},
+                }
+            )
+
+    def _vao(self, part: dict, shading: str):
+        """The vertex array of one mesh for one shading mode (built once)."""
+        if shading not in part["vaos"]:
+            program = self.gl.program(shading)
+            if shading == "flat":
+                layout = [(part["flat"], "3f 3f 3f", "in_pos", "in_centroid", "in_face")]
+                part["vaos"][shading] = self.gl.ctx.vertex_array(program, layout)
+            else:
+                layout = [(part["smooth"], "3f 3f", "in_pos", "in_normal")]
+                part["vaos"][shading] = self.gl.ctx.vertex_array(program, layout, index_buffer=part["index"], index_element_size=4)
+        return part["vaos"][shading]
+
+    def _set_uniforms(self, program, camera, aspect, specular, local_viewer, material, clamp_vertex):
+        """The camera, lights and material uniforms of one draw."""
+        mvp = camera.projection_matrix(aspect) @ camera.view_matrix()
+        program["mvp"].write(mvp.T.astype("f4").tobytes())  # GL matrices are column-major
+        eye = np.array(camera.eye, dtype=np.float64)
+        axis = eye - np.array(camera.target, dtype=np.float64)
+        set_uniform(program, "eye", tuple(eye))
+        set_uniform(program, "view_axis", tuple(axis / np.linalg.norm(axis)))
+        set_uniform(program, "local_viewer", bool(local_viewer))
+        set_uniform(program, "blinn", specular == "blinn")
+        set_uniform(program, "clamp_vertex", bool(clamp_vertex))
+        set_uniform(program, "global_ambient", tuple(self.scene.ambient))
+        for name in ("ka", "kd", "ks", "ke"):
+            set_uniform(program, name, tuple(getattr(material, name)))
+        set_uniform(program, "shininess", float(material.shininess))
+        set_uniform(program, "num_lights", len(self.lights))
+        arrays = light_arrays(self.lights)
+        for name, values in arrays.items():
+            if program.get(name, None) is not None:
+                program[name].write(values.tobytes())
+
+    def render(
+        self,
+        camera: _raster.Camera,
+        width: int,
+        height: int,
+        shading: str = "phong",
+        specular: str = "blinn",
+        local_viewer: Optional[bool] = None,
+        linear: bool = False,
+    ) -> GLFrame:
+        """Draw and read back into NumPy: 8-bit ``rgb`` (clamped as SPEC.md says for each mode),
+        or with ``linear`` the unclamped float colours and the coverage."""
+        if shading not in VERTEX:
+            raise ValueError(f"shading must be 'flat', 'gouraud' or 'phong', got {shading!r}")
+        if specular not in ("blinn", "phong"):
+            raise ValueError(f"specular must be 'blinn' or 'phong', got {specular!r}")
+        if local_viewer is None:
+            local_viewer = not camera.is_orthographic
+        import moderngl
+
+        ctx = self.gl.ctx
+        fbo = self.gl.framebuffer(width, height, linear)
+        fbo.use()
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.depth_func = "<"
+        background = tuple(self.scene.background)
+        fbo.clear(*background, 0.0, depth=1.0)
+        for part in self.meshes:
+            vao = self._vao(part, shading)
+            self._set_uniforms(vao.program, camera, width / height, specular, local_viewer, part["material"], not linear)
+            vao.render(moderngl.TRIANGLES)
+        if not linear:
+            data = fbo.read(components=3, alignment=1)
+            return GLFrame(np.frombuffer(data, dtype=np.uint8).reshape(height, width, 3)[::-1], None, None)
+        data = np.frombuffer(fbo.read(components=4, dtype="f4", alignment=1), dtype=np.float32).reshape(height, width, 4)[::-1]
+        return GLFrame(None, np.ascontiguousarray(data[..., :3]), data[..., 3] > 0.5)
+
+    def release(self) -> None:
+        """Free the buffers (the context stays)."""
+        for part in self.meshes:
+            for vao in part["vaos"].values():
+                vao.release()
+            for name in ("smooth", "index", "flat"):
+                part[name].release()
+        self.meshes = []
+
+
+def set_uniform(program, name: str, value) -> None:
+    """Set a uniform where the program has it (the GLSL compiler drops unused ones)."""
+    if program.get(name, None) is not None:
+        program[name].value = value
+
+
+def light_arrays(lights) -> Dict[str, np.ndarray]:
+    """The lights as the shader's uniform arrays, padded to MAX_LIGHTS."""
+    position = np.zeros((MAX_LIGHTS, 4), dtype=np.float32)
+    colours = {name: np.zeros((MAX_LIGHTS, 3), dtype=np.float32) for name in ("light_diffuse", "light_specular", "light_ambient")}
+    attenuation = np.zeros((MAX_LIGHTS, 3), dtype=np.float32)
+    attenuation[:, 0] = 1.0
+    light_range = np.full(MAX_LIGHTS, -1.0, dtype=np.float32)
+    for i, light in enumerate(lights):
+        if isinstance(light, _raster.DirectionalLight):
+            to_light = -np.asarray(light.direction, dtype=np.float64)
+            position[i] = (*(to_light / np.linalg.norm(to_light)), 0.0)
+        else:
+            position[i] = (*light.position, 1.0)
+            attenuation[i] = light.attenuation
+            light_range[i] = -1.0 if light.range is None else light.range
+        colours["light_diffuse"][i] = light.diffuse
+        colours["light_specular"][i] = light.specular
+        colours["light_ambient"][i] = light.ambient
+    return {"light_position": position, "light_attenuation": attenuation, "light_range": light_range, **colours}
+
+
+# ------------------------------------------------------------- the context
+
+
+class Llvmpipe:
+    """A headless OpenGL 3.3+ context on Mesa's llvmpipe (EGL, surfaceless)."""
+
+    def __init__(self, ctx, threads: int):
+        self.ctx = ctx
+        self.threads = threads
+        self.renderer = ctx.info.get("GL_RENDERER", "?")
+        self.version = ctx.info.get("GL_VERSION", "?")
+        self._programs: Dict[str, object] = {}
+        self._framebuffers: Dict[Tuple[int, int, bool], object] = {}
+
+    def program(self, shading: str):
+        """The compiled program of one shading mode (compiled once)."""
+        if shading not in self._programs:
+            vertex, fragment = shader_sources(shading)
+            self._programs[shading] = self.ctx.program(vertex_shader=vertex, fragment_shader=fragment)
+        return self._programs[shading]
+
+    def framebuffer(self, width: int, height: int, linear: bool):
+        """An offscreen colour (RGBA8, or RGBA32F for linear) and depth target, kept per size."""
+        key = (width, height, linear)
+        if key not in self._framebuffers:
+            colour = self.ctx.renderbuffer((width, height), 4, dtype="f4" if linear else "f1")
+            self._framebuffers[key] = self.ctx.framebuffer(color_attachments=[colour], depth_attachment=self.ctx.depth_renderbuffer((width, height)))
+        return self._framebuffers[key]
+
+    def scene(self, scene: _raster.Scene) -> GLScene:
+        """Upload a raster.Scene's meshes once, for many renders."""
+        return GLScene(self, scene)
+
+    def describe(self) -> str:
+        return f"{self.renderer}, {self.version}, LP_NUM_THREADS={self.threads}"
+
+
+_CONTEXT: Optional[Llvmpipe] = None
+
+
+def llvmpipe(threads: int) -> Llvmpipe:
+    """The process's llvmpipe context with ``threads`` render threads (``LP_NUM_THREADS``).
+
+    Mesa reads its environment when the first context is made, so the first
+    call fixes the thread count for the whole process; a later call asking for
+    another count raises. Raises :class:`PeerUnavailable` with the reason where
+    moderngl, EGL or llvmpipe is missing (or a GPU driver answered instead)."""
+    global _CONTEXT
+    if _CONTEXT is not None:
+        if _CONTEXT.threads != threads:
+            raise PeerUnavailable(f"llvmpipe already runs with LP_NUM_THREADS={_CONTEXT.threads} in this process, not {threads}")
+        return _CONTEXT
+    try:
+        import moderngl
+    except ImportError as e:
+        raise PeerUnavailable(f"moderngl is not installed ({e}); pip install 'raster[peers]'") from None
+    os.environ["LP_NUM_THREADS"] = str(threads)
+    os.environ.setdefault("LIBGL_ALWAYS_SOFTWARE", "1")
+    os.environ.setdefault("GALLIUM_DRIVER", "llvmpipe")
+    os.environ.setdefault("EGL_PLATFORM", "surfaceless")
+    try:
+        ctx = moderngl.create_standalone_context(require=330, backend="egl")
+    except Exception as e:  # moderngl raises plain Exceptions for a missing libEGL or driver
+        raise PeerUnavailable(f"no headless EGL context ({e}); apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1") from None
+    renderer = ctx.info.get("GL_RENDERER", "")
+    if "llvmpipe" not in renderer:
+        ctx.release()
+        raise PeerUnavailable(f"the EGL context is {renderer!r}, not Mesa's llvmpipe")
+    _CONTEXT = Llvmpipe(ctx, threads)
+    return _CONTEXT
