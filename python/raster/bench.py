@@ -8,7 +8,7 @@ For a sphere with a sharp highlight (Blinn/Phong exponent p = 100 and 500),
 a sphere with a broad one (p = 10) and a torus (p = 100), under a point light
 with the local viewer on, each tessellated at a ladder of levels from about
 100 to about 1,000,000 triangles, every method (flat, Gouraud, Phong shading
-and raster's adaptive ``auto``, each with Blinn's and Phong's specular model) is timed (median of warm runs,
+and raster's adaptive ``auto`` at tolerances of 1 and 4 levels, each with Blinn's and Phong's specular model) is timed (median of warm runs,
 with the fastest and slowest) and its unclamped linear colour compared with
 the exact surface's (SPEC.md 'Accuracy reference', :mod:`raster.analytic`).
 The peers a user would pick instead run in the same study where present:
@@ -48,7 +48,8 @@ from . import _raster, analytic, reference
 
 Resolution = Tuple[int, int]
 
-SHADINGS = ("flat", "gouraud", "phong", "auto")  # auto: raster's adaptive mode (docs/adaptive.md), tolerance 1 level
+# auto@T: raster's adaptive mode (docs/adaptive.md) at a tolerance of T 8-bit levels.
+SHADINGS = ("flat", "gouraud", "phong", "auto@1", "auto@4")
 PEER_SHADINGS = ("flat", "gouraud", "phong")  # what llvmpipe's shaders and the NumPy reference implement
 SPECULARS = ("blinn", "phong")
 METHODS = tuple((shading, specular) for shading in SHADINGS for specular in SPECULARS)
@@ -359,11 +360,17 @@ class Row:
 # ============================================================ the renderers
 
 
+def shading_options(shading: str) -> Dict[str, object]:
+    """`render` keywords for a method's shading name: 'auto@T' is auto at tolerance T."""
+    mode, _, tolerance = shading.partition("@")
+    return {"shading": mode, "tolerance": float(tolerance)} if tolerance else {"shading": mode}
+
+
 def measure_raster(scene, camera, size: Resolution, shading: str, specular: str, runs: int, threads: int, truth: Optional[np.ndarray]) -> Tuple[Timing, Optional[Errors]]:
     """raster's time per 8-bit frame and, given the truth, its errors. The first
     render (``linear`` and ``depth``, for the errors) is also the warm-up."""
     w, h = size
-    kw = dict(shading=shading, specular=specular, threads=threads)
+    kw = dict(shading_options(shading), specular=specular, threads=threads)
     first = scene.render(camera, w, h, linear=truth is not None, depth=truth is not None, **kw)
     timing, _ = time_frames(lambda: scene.render(camera, w, h, **kw), runs)
     errors = None if truth is None else error_stats(first.linear, first.rgb, np.isfinite(first.depth), truth)
@@ -484,7 +491,7 @@ def mach_bands(bench_scene: BenchScene, level: int, size: Resolution, threads: i
     rows, xs = rows[keep], xs[keep]
     images = {"truth": truth}
     for shading in SHADINGS:
-        images[shading] = scene.render(camera, w, h, shading=shading, specular="blinn", linear=True, threads=threads).linear
+        images[shading] = scene.render(camera, w, h, **shading_options(shading), specular="blinn", linear=True, threads=threads).linear
     out = []
     for name, image in images.items():
         value, slope = edge_jumps(image.astype(np.float64).mean(-1) * LEVELS, rows, xs)
@@ -756,8 +763,9 @@ def write_markdown(rows: Sequence[Row], grid: Grid, info: Dict[str, str], notes:
         "the exact image's brightest channel value minus the render's (positive: the highlight is too dim). "
         "Silhouette px: pixels covered by the render or the exact surface but not both. Times: ms per 8-bit "
         f"frame, the median of {grid.runs} warm runs (fastest-slowest); the reference is timed once; llvmpipe's "
-        "include reading the image back into NumPy. `auto` is raster's adaptive mode (each triangle in the cheapest "
-        "of the three modes within 1 level of Phong, docs/adaptive.md); the peers have no such mode.",
+        "include reading the image back into NumPy. `auto@T` is raster's adaptive mode at tolerance T (each triangle "
+        "in the cheapest of the three modes whose error bound against Phong is within T/2 levels, docs/adaptive.md); "
+        "the peers have no such mode.",
         "",
     ]
     for chart in charts:
@@ -840,7 +848,13 @@ def write_markdown(rows: Sequence[Row], grid: Grid, info: Dict[str, str], notes:
 
 # =================================================================== chart
 
-COLOURS = {"flat": "tab:blue", "gouraud": "tab:orange", "phong": "tab:green", "auto": "tab:purple"}
+def method_label(shading: str) -> str:
+    """'gouraud shading', or 'auto shading (tolerance 4 levels)'."""
+    mode, _, tolerance = shading.partition("@")
+    return f"{mode} shading" + (f" (tolerance {tolerance} level{'' if tolerance == '1' else 's'})" if tolerance else "")
+
+
+COLOURS = {"flat": "tab:blue", "gouraud": "tab:orange", "phong": "tab:green", "auto@1": "tab:purple", "auto@4": "tab:red"}
 LINESTYLES = {"blinn": "-", "phong": "--"}
 MARKERS = {"raster": "o", "llvmpipe": "s", "reference": "X"}
 METRIC_LABELS = {
@@ -876,7 +890,7 @@ def plot_chart(rows: Sequence[Row], grid: Grid, size: Resolution, metric: str, m
     _growth_panel(flat_axes[n_scenes + 1], rows, grid, "pixels", size)
     for ax in flat_axes[panels:]:
         ax.axis("off")
-    method_handles = [Line2D([], [], color=COLOURS[s], linestyle=LINESTYLES[p], label=f"{s} shading{' (tolerance 1 level)' if s == 'auto' else ''}, {p} specular") for s, p in METHODS]
+    method_handles = [Line2D([], [], color=COLOURS[s], linestyle=LINESTYLES[p], label=f"{method_label(s)}, {p} specular") for s, p in METHODS]
     renderer_handles = [
         Line2D([], [], color="0.3", marker=MARKERS["raster"], linestyle="-", label="raster (line through its tessellation ladder)"),
         Line2D([], [], color="0.3", marker=MARKERS["llvmpipe"], markerfacecolor="none", linestyle=":", label="Mesa llvmpipe (OpenGL on the CPU)"),
