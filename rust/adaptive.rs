@@ -50,9 +50,11 @@ impl ErrorBounds {
     pub const UNKNOWN: ErrorBounds = ErrorBounds { flat: f32::INFINITY, gouraud: f32::INFINITY };
 }
 
-/// The smallest triangle (in pixels) auto computes bounds for: the bounds cost
-/// about as much as lighting a few pixels, so below this Phong is cheaper.
-pub const MIN_PIXELS: f64 = 4.0;
+/// The smallest triangle (in pixels) auto computes bounds for. Measured on
+/// one core (bunny, 1080p, one light): a triangle's bounds cost about 450 ns,
+/// and drawing a pixel in Gouraud instead of Phong saves about 30 ns, so
+/// below about 15 pixels the bounds cannot pay for themselves.
+pub const MIN_PIXELS: f64 = 16.0;
 
 /// Bounds on a non-negative quantity along any unit-speed straight line in
 /// the triangle: its value lies in `[lo, hi]`, `|v'| <= d1`, `|v''| <= d2`.

@@ -793,7 +793,10 @@ pub struct PyFrame {
     #[pyo3(get)]
     ids: Option<Py<PyArray2<i64>>>,
     /// (T, 2) float32: per scene triangle, the bounds on flat's and Gouraud's
-    /// error against Phong in 8-bit levels (NaN where not drawn); where asked for.
+    /// error against Phong in 8-bit levels (NaN where not drawn, inf where no
+    /// bound can be given); where asked for. Asking makes auto bound, and
+    /// choose for, every piece, also those under 16 pixels it otherwise draws
+    /// in Phong unbounded.
     #[pyo3(get)]
     error_bounds: Option<Py<PyArray2<f32>>>,
     /// Per mesh, what the renderer decided: triangles drawn per mode, lights kept and culled.

@@ -262,18 +262,16 @@ impl Assembly<'_> {
         }
     }
 
-    /// Auto's bounds for a piece, where they are worth computing: on a piece
-    /// of fewer than `adaptive::MIN_PIXELS` pixels, Phong costs less than the
-    /// bounds would (and is exact), so none are computed (`ErrorBounds::UNKNOWN`).
+    /// A piece's error bounds: every piece's where they are asked for; for
+    /// auto, where they are worth computing. On a piece of fewer than
+    /// `adaptive::MIN_PIXELS` pixels Phong costs less than the bounds would
+    /// (and is exact), so auto draws it in Phong without them.
     fn bounds_for(&self, corners: &Corners, piece: &Prepared) -> Option<ErrorBounds> {
-        let wanted = self.mode == ShadingMode::Auto || self.settings.error_bounds;
-        wanted.then(|| {
-            if piece.pixel_area() < adaptive::MIN_PIXELS {
-                ErrorBounds::UNKNOWN
-            } else {
-                adaptive::error_bounds(self.ctx, corners, piece.front)
-            }
-        })
+        if self.settings.error_bounds || (self.mode == ShadingMode::Auto && piece.pixel_area() >= adaptive::MIN_PIXELS) {
+            Some(adaptive::error_bounds(self.ctx, corners, piece.front))
+        } else {
+            None
+        }
     }
 
     /// Finish the set-up of triangle `f`'s pieces that cover pixels, with
@@ -397,7 +395,9 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             let ctx = ShadeContext { materials, lights: &lights, model: settings.specular, viewer, two_sided: settings.two_sided };
             let overridden = item.material.is_some();
             let mut verts = vertex::transform(mesh, &view, &proj, &planes, settings.width, settings.height);
-            if matches!(settings.shading, ShadingMode::Gouraud | ShadingMode::Auto) {
+            // Gouraud lights every vertex once; auto lights only the corners of
+            // the triangles it draws in Gouraud (usually far fewer), at setup.
+            if settings.shading == ShadingMode::Gouraud {
                 vertex::light_vertices(&mut verts, mesh, &ctx, |f| material_index(mesh, overridden, f));
             }
             let asm = Assembly { mesh, verts: &verts, ctx: &ctx, mode: settings.shading, planes, settings, overridden, first_id };

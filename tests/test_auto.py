@@ -336,7 +336,11 @@ def test_auto_is_within_the_tolerance_of_phong_on_random_scenes(seed):
 # ---------------------------------------------------------------- mode counts
 
 
-def report_of(scene: Scene, camera: Camera, size: int = 256, **options) -> dict:
+def report_of(scene: Scene, camera: Camera, size: int = 1024, **options) -> dict:
+    """Auto's per-mode counts of front faces, deciding without drawing. At
+    1024x1024 the fine sphere's triangles cover tens of pixels each: auto
+    computes bounds only on pieces of adaptive::MIN_PIXELS (16) or more, since
+    on smaller ones the bounds cost more than Phong."""
     return scene.render(camera, size, size, shading="auto", cull_back_faces=True, dry_run=True, **options).report[0]
 
 
@@ -362,10 +366,10 @@ def test_a_clear_share_of_the_bunny_is_cheaper_than_phong(models_dir):
     mesh = load_mesh("bunny", str(models_dir))
     scene = Scene(lights=[PointLight((2.0, 3.0, 4.0))])
     scene.add(mesh, Material(kd=0.7, ks=0.5, shininess=32.0))
-    # At 1024x1024 the bunny's triangles cover several pixels each; on pieces
-    # under adaptive::MIN_PIXELS (4) auto draws Phong without bounds, which
+    # At 2048x2048 the bunny's triangles cover tens of pixels each; on pieces
+    # under adaptive::MIN_PIXELS (16) auto draws Phong without bounds, which
     # would cost more than they save (at 256x256 the bunny is all such pieces).
-    r = report_of(scene, Camera.fit(scene), size=1024)
+    r = report_of(scene, Camera.fit(scene), size=2048)
     drawn = r["flat"] + r["gouraud"] + r["phong"]
     assert drawn > 10000, r
     assert (r["flat"] + r["gouraud"]) / drawn >= 0.10, r
@@ -403,7 +407,7 @@ def test_no_seam_above_the_tolerance(request):
         models = None
     failures = []
     for label, scene, camera, options, must_mix in seam_scenes(models):
-        size = 512  # the torus's 65,536 triangles need room to cover more than 4 pixels each
+        size = 256  # with error_bounds=True, auto bounds (and chooses for) every piece, however small
         phong = scene.render(camera, size, size, shading="phong", ids=True, **options)
         ids = phong.ids
         for tol in TOLERANCES:
