@@ -108,7 +108,10 @@ struct Direction {
 }
 
 impl Direction {
-    const FIXED: fn(DVec3) -> Direction = |d| Direction { at_centre: d, spread: 0.0, d1: 0.0, d2: 0.0 };
+    /// The same direction everywhere (a directional light, the infinite viewer, a spot's axis).
+    fn fixed(d: DVec3) -> Direction {
+        Direction { at_centre: d, spread: 0.0, d1: 0.0, d2: 0.0 }
+    }
 
     /// Towards `target` from points within `radius` of `centre`: `u = target - x`
     /// has `|u'| = 1`, `u'' = 0`, so `|d'| <= 1/|u|`, `|d''| <= 2/|u|^2`.
@@ -228,7 +231,7 @@ pub fn error_bounds(ctx: &ShadeContext, t: &Corners, front: bool) -> ErrorBounds
             Some((d, _, _)) => d,
             None => return ErrorBounds::UNKNOWN,
         },
-        Viewer::Infinite(v) => Direction::FIXED(v.as_dvec3()),
+        Viewer::Infinite(v) => Direction::fixed(v.as_dvec3()),
     };
     let m = &ctx.materials[t.material as usize];
     let mut gouraud = [0.0f64; 3];
@@ -268,7 +271,7 @@ fn normal_rate(p: &[DVec3; 3], n: &[DVec3; 3]) -> Option<f64> {
     let (g11, g12, g22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
     let (k11, k12, k22) = (m1.dot(m1), m1.dot(m2), m2.dot(m2));
     let a = g11 * g22 - g12 * g12;
-    if !(a > 0.0) {
+    if a.is_nan() || a <= 0.0 {
         return None;
     }
     let b = -(k11 * g22 + k22 * g11 - 2.0 * k12 * g12);
@@ -307,7 +310,7 @@ fn light_terms(
     let coefficients = [coefficient(m.ka, light.ambient), coefficient(m.kd, light.diffuse), coefficient(m.ks, light.specular)];
     let dark = coefficients.map(|coefficient| Term { coefficient, gouraud: DARK, flat_range: (0.0, 0.0) });
     let (to_light, factor) = match &light.kind {
-        LightKind::Directional { direction } => (Direction::FIXED(-direction.as_dvec3()), Jet::constant(1.0)),
+        LightKind::Directional { direction } => (Direction::fixed(-direction.as_dvec3()), Jet::constant(1.0)),
         LightKind::Point { position, attenuation: att, range } => {
             let (d, near, far) = Direction::towards(position.as_dvec3(), centre, radius)?;
             let Some(a) = attenuation(att.constant as f64, att.linear as f64, att.quadratic as f64, *range as f64, near, far) else { return Some(dark) };
@@ -317,7 +320,7 @@ fn light_terms(
             let (d, near, far) = Direction::towards(position.as_dvec3(), centre, radius)?;
             let Some(a) = attenuation(att.constant as f64, att.linear as f64, att.quadratic as f64, *range as f64, near, far) else { return Some(dark) };
             // rho = -L.spot_direction, the cosine between L and the reversed axis.
-            let rho = cosine(&d, &Direction::FIXED(-direction.as_dvec3()), 0.0);
+            let rho = cosine(&d, &Direction::fixed(-direction.as_dvec3()), 0.0);
             let (ci, co) = (*cos_inner as f64, *cos_outer as f64);
             let s = if rho.lo > ci {
                 Jet::constant(1.0)

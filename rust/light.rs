@@ -209,7 +209,7 @@ impl Light {
     ) -> Result<Light, String> {
         let direction = check_unit_direction("spot direction", direction)?;
         for (name, a) in [("inner", inner_deg), ("outer", outer_deg)] {
-            if !a.is_finite() || a < 0.0 || a > 360.0 {
+            if !(0.0..=360.0).contains(&a) {
                 return Err(format!("spot {name} angle must be in [0, 360] degrees, got {a}"));
             }
         }

@@ -183,7 +183,7 @@ pub fn load_obj(path: &Path, options: &ObjOptions) -> Result<Loaded> {
         }
         tobj::load_mtl_buf(&mut Cursor::new(kept.as_bytes())).inspect_err(|e| warn(format!("malformed material library {}: {e}", full.display())))
     };
-    let opts = tobj::LoadOptions { triangulate: false, single_index: true, ignore_points: true, ignore_lines: true, ..Default::default() };
+    let opts = tobj::LoadOptions { triangulate: false, single_index: true, ignore_points: true, ignore_lines: true };
     let parsed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| tobj::load_obj_buf(&mut Cursor::new(text.as_bytes()), &opts, load_mtl)));
     let (models, materials) = match parsed {
         Ok(Ok(r)) => r,

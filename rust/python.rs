@@ -265,8 +265,10 @@ impl PyPointLight {
     }
 }
 
+type PointParts = ((f32, f32, f32), (f32, f32, f32), Option<f32>);
+
 /// Position, attenuation and range of a point or spot light.
-fn point_parts(kind: &LightKind) -> ((f32, f32, f32), (f32, f32, f32), Option<f32>) {
+fn point_parts(kind: &LightKind) -> PointParts {
     match *kind {
         LightKind::Point { position, attenuation: a, range } | LightKind::Spot { position, attenuation: a, range, .. } => {
             (v3(position), (a.constant, a.linear, a.quadratic), range_of(range))

@@ -105,6 +105,8 @@ pub fn scan_triangle<T: Shaded, S: PixelShader<T>>(tri: &T, shader: &S, band: &m
             let fx = x as f32 + 0.5 - ox;
             let i = row + x;
             let z = s.z.at(fx, fy);
+            // The `less` test, written so that a NaN depth fails it too.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
             if !(z < band.zbuf[i]) {
                 continue;
             }
