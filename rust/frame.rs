@@ -6,7 +6,7 @@ use crate::error::{Error, Result};
 use image::codecs::png::PngEncoder;
 use image::{ExtendedColorType, ImageEncoder};
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::Path;
 
 /// An image with row 0 at the top.
@@ -48,11 +48,21 @@ impl Frame {
     }
 }
 
-/// Write an 8-bit RGB image as PNG, atomically.
-pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<()> {
+/// An 8-bit RGB image encoded as PNG, in memory.
+pub fn encode_png(width: u32, height: u32, rgb: &[u8]) -> Result<Vec<u8>> {
     if rgb.len() != 3 * width as usize * height as usize {
         return Err(Error::Invalid(format!("{} bytes is not a {width}x{height} RGB image", rgb.len())));
     }
+    let mut png = Vec::new();
+    PngEncoder::new(&mut png)
+        .write_image(rgb, width, height, ExtendedColorType::Rgb8)
+        .map_err(|e| Error::Invalid(format!("cannot encode a {width}x{height} PNG: {e}")))?;
+    Ok(png)
+}
+
+/// Write an 8-bit RGB image as PNG, atomically.
+pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<()> {
+    let png = encode_png(width, height, rgb)?;
     let io = |e: &dyn std::fmt::Display| Error::Io { path: path.to_path_buf(), message: e.to_string() };
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
@@ -64,12 +74,9 @@ pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<()>
     let name = path.file_name().ok_or_else(|| io(&"not a file name"))?.to_string_lossy();
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
     let written = (|| -> std::io::Result<()> {
-        let mut out = BufWriter::new(File::create(&tmp)?);
-        PngEncoder::new(&mut out)
-            .write_image(rgb, width, height, ExtendedColorType::Rgb8)
-            .map_err(std::io::Error::other)?;
-        out.flush()?;
-        out.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+        let mut out = File::create(&tmp)?;
+        out.write_all(&png)?;
+        out.sync_all()?;
         std::fs::rename(&tmp, path)
     })();
     if let Err(e) = written {

@@ -382,6 +382,17 @@ impl PyMesh {
         Ok(PyMesh(Arc::new(loaded.mesh)))
     }
 
+    /// A mesh from any object with `vertices` (N, 3) and `faces` (M, 3)
+    /// arrays, such as a `trimesh.Trimesh` (normals are averaged here, not taken from it).
+    #[staticmethod]
+    #[pyo3(signature = (mesh, crease_angle=None))]
+    fn from_trimesh(mesh: &Bound<'_, PyAny>, crease_angle: Option<f32>) -> PyResult<Self> {
+        let (Ok(v), Ok(f)) = (mesh.getattr("vertices"), mesh.getattr("faces")) else {
+            return Err(PyTypeError::new_err(format!("expected an object with vertices and faces arrays, got {}", mesh.get_type().name()?)));
+        };
+        Self::new(&v, &f, None, crease_angle)
+    }
+
     /// A latitude-longitude sphere: 2 segments (rings - 1) triangles.
     #[staticmethod]
     #[pyo3(signature = (radius=1.0, segments=64, rings=32))]
@@ -841,6 +852,19 @@ impl PyFrame {
     /// Write the RGB image as a PNG file, atomically (no partial file on failure).
     fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
         save_png(py, path, self.rgb.bind(py).readonly())
+    }
+    /// The RGB image as PNG bytes: Jupyter shows a Frame as its image.
+    fn _repr_png_<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
+        let (w, h) = (self.width(py) as u32, self.height(py) as u32);
+        let rgb = self.rgb.bind(py).readonly();
+        let data = rgb.as_slice()?.to_vec();
+        let png = py.allow_threads(|| crate::frame::encode_png(w, h, &data)).map_err(to_py)?;
+        Ok(pyo3::types::PyBytes::new(py, &png))
+    }
+    /// The RGB image as a PIL image (needs Pillow).
+    fn to_pil<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let image = py.import("PIL.Image").map_err(|_| pyo3::exceptions::PyImportError::new_err("Frame.to_pil needs Pillow: pip install pillow"))?;
+        image.call_method1("fromarray", (self.rgb.bind(py),))
     }
     fn __repr__(&self, py: Python<'_>) -> String {
         let py_bool = |b: bool| if b { "True" } else { "False" };
