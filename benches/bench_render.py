@@ -42,7 +42,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
-from machine import cpu_model, git_revision, load_average, mem_total, usable_cores
+from common import cpu_model, git_revision, key_light, load_average, mem_total, usable_cores
 
 REPO = Path(__file__).resolve().parents[1]
 MODELS = REPO.parent / "shared" / "models"
@@ -112,25 +112,6 @@ def timed(fn: Callable[[], Any], warmup: int, runs: int) -> List[float]:
     return times
 
 
-def light_for(camera: Any) -> Any:
-    """A point light above and to the right of the camera, aimed at nothing
-    in particular (point lights are omnidirectional), unattenuated."""
-    import numpy as np
-    import raster
-
-    eye = np.array(camera.eye)
-    target = np.array(camera.target)
-    up = np.array(camera.up)
-    forward = target - eye
-    dist = float(np.linalg.norm(forward))
-    forward /= dist
-    right = np.cross(forward, up)
-    right /= np.linalg.norm(right)
-    true_up = np.cross(right, forward)
-    pos = eye + 0.5 * dist * right + 0.5 * dist * true_up
-    return raster.PointLight(tuple(float(x) for x in pos))
-
-
 def build_mesh(key: str) -> Any:
     import raster
 
@@ -160,7 +141,7 @@ def measure_one(key: str, resolutions: List[Tuple[int, int]], single_res: List[T
     for res, threads in jobs:
         w, h = res
         camera = raster.Camera.fit(mesh, aspect=w / h)
-        scene = raster.Scene(lights=[light_for(camera)])
+        scene = raster.Scene(lights=[key_light(camera)])
         scene.add(mesh)
         for shading in SHADINGS:
 

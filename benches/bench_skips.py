@@ -52,12 +52,12 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
-from machine import cpu_model, git_revision, load_average, mem_total, usable_cores
+from common import cpu_model, git_revision, key_light, load_average, mem_total, usable_cores
 
 import numpy as np
 
 import raster
-from raster import Camera, Material, Mesh, PointLight, Scene, SpotLight
+from raster import Camera, Material, Mesh, Scene, SpotLight
 
 REPO = Path(__file__).resolve().parents[1]
 MODELS = REPO.parent / "shared" / "models"
@@ -112,18 +112,6 @@ def fmt_ratio(num: List[float], den: List[float]) -> str:
 # --------------------------------------------------------------------------
 # Scenes
 # --------------------------------------------------------------------------
-
-
-def key_light(camera: Camera, **kw: Any) -> PointLight:
-    """A point light above and to the right of the camera."""
-    eye, target, up = (np.array(v, dtype=float) for v in (camera.eye, camera.target, camera.up))
-    forward = target - eye
-    dist = float(np.linalg.norm(forward))
-    forward /= dist
-    right = np.cross(forward, up)
-    right /= np.linalg.norm(right)
-    true_up = np.cross(right, forward)
-    return PointLight(tuple(float(x) for x in eye + 0.5 * dist * (right + true_up)), **kw)
 
 
 def one_mesh(mesh: Mesh, material: Material, lights: List[Any]) -> Scene:

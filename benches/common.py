@@ -1,5 +1,6 @@
-"""What the benchmarks say about the machine they ran on: CPU, memory,
-load and the code's revision (shared by the scripts in benches/)."""
+"""What the benchmark scripts in benches/ share: the description of the
+machine they ran on (CPU, memory, load, the code's revision), and the light
+they place beside the camera."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import os
 import platform
 import subprocess
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -56,3 +58,19 @@ def git_revision() -> str:
         return rev.stdout.strip() + (" (uncommitted changes)" if dirty.stdout.strip() else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
+
+
+def key_light(camera: Any, **kw: Any) -> Any:
+    """A point light above and to the right of the camera (half the viewing
+    distance each way), unattenuated unless `kw` says otherwise."""
+    import numpy as np
+    import raster
+
+    eye, target, up = (np.array(v, dtype=float) for v in (camera.eye, camera.target, camera.up))
+    forward = target - eye
+    dist = float(np.linalg.norm(forward))
+    forward /= dist
+    right = np.cross(forward, up)
+    right /= np.linalg.norm(right)
+    true_up = np.cross(right, forward)
+    return raster.PointLight(tuple(float(x) for x in eye + 0.5 * dist * (right + true_up)), **kw)
