@@ -726,7 +726,6 @@ impl PyScene {
             error_bounds,
             dry_run,
         };
-        crate::render::check_size(settings.width, settings.height).map_err(to_py)?;
         let scene = Scene {
             items: self.items.iter().map(|(m, mat)| SceneItem { mesh: m.get().0.clone(), material: mat.as_ref().map(|m| m.0.clone()) }).collect(),
             lights: self.lights.iter().map(|l| light_of(l.bind(py))).collect::<PyResult<_>>()?,
