@@ -994,17 +994,20 @@ def _short(n: int) -> str:
 # ==================================================================== study
 
 
-def machine_description(threads: int) -> str:
-    """CPU model, cores and the thread count, for titles."""
-    model = platform.processor() or platform.machine()
+def cpu_model() -> str:
+    """The CPU's model name (Linux's /proc/cpuinfo), or what platform knows."""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
+                return line.split(":", 1)[1].strip()
     except OSError:
         pass
-    return f"{model}, {os.cpu_count()} logical cores, {threads} render threads"
+    return platform.processor() or platform.machine() or "unknown"
+
+
+def machine_description(threads: int) -> str:
+    """CPU model, cores and the thread count, for titles."""
+    return f"{cpu_model()}, {os.cpu_count()} logical cores, {threads} render threads"
 
 
 def default_threads() -> int:
