@@ -4,7 +4,7 @@
 //! matrices are built in f64 so that window positions, which are snapped to
 //! 1/256 pixel, do not depend on float rounding in the transform.
 
-use glam::{DMat4, DVec3, DVec4, Vec3};
+use glam::{DMat3, DMat4, DVec3, DVec4, Vec3};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Projection {
@@ -12,6 +12,33 @@ pub enum Projection {
     Perspective { fov_y: f64 },
     /// Height of the view volume in world units (width follows the aspect).
     Orthographic { height: f64 },
+    /// A given view-to-clip matrix in OpenGL's convention (clip volume
+    /// -w..w on every axis), used as it is at any image size: a perspective
+    /// one (last row 0, 0, -1, 0), such as glFrustum's or one from pinhole
+    /// intrinsics, or an affine one (last row 0, 0, 0, 1), such as glOrtho's.
+    Matrix(DMat4),
+}
+
+const PERSPECTIVE_ROW: DVec4 = DVec4::new(0.0, 0.0, -1.0, 0.0);
+const AFFINE_ROW: DVec4 = DVec4::new(0.0, 0.0, 0.0, 1.0);
+
+/// The near and far distances a projection matrix maps to z_ndc = -1 and 1.
+fn near_far_of(m: &DMat4) -> Result<(f64, f64), String> {
+    if !m.is_finite() {
+        return Err("projection matrix must be finite".into());
+    }
+    let (a, b) = (m.z_axis.z, m.w_axis.z);
+    let row = m.row(3);
+    if m.row(2).x != 0.0 || m.row(2).y != 0.0 {
+        return Err("projection matrix's third row must be 0, 0, A, B (depth may not depend on x or y)".into());
+    }
+    if row == PERSPECTIVE_ROW {
+        Ok((b / (a - 1.0), b / (a + 1.0)))
+    } else if row == AFFINE_ROW {
+        Ok(((b + 1.0) / a, (b - 1.0) / a))
+    } else {
+        Err(format!("projection matrix's last row must be 0, 0, -1, 0 (perspective) or 0, 0, 0, 1 (orthographic), got {:?}", row.to_array()))
+    }
 }
 
 fn check_fov(fov_y: f64) -> Result<(), String> {
@@ -60,11 +87,62 @@ impl Camera {
                     return Err(format!("orthographic height must be > 0, got {height}"));
                 }
             }
+            Projection::Matrix(m) => {
+                near_far_of(&m)?;
+                if m.row(3) == PERSPECTIVE_ROW && near <= 0.0 {
+                    return Err(format!("perspective near plane must be > 0, got {near}"));
+                }
+                if m.x_axis.x == 0.0 || m.y_axis.y == 0.0 {
+                    return Err("projection matrix must not collapse x or y (zero on its diagonal)".into());
+                }
+            }
         }
         if near >= far {
             return Err(format!("near plane ({near}) must be closer than far plane ({far})"));
         }
         Ok(Camera { eye, target, up, projection, near, far })
+    }
+
+    /// A camera from a world-to-view matrix (a rotation and a translation, the
+    /// camera looking down its -z axis, as gluLookAt builds it) and a
+    /// view-to-clip matrix (OpenGL's convention); near and far are the
+    /// projection's own.
+    pub fn from_matrices(view: DMat4, projection: DMat4) -> Result<Camera, String> {
+        if !view.is_finite() {
+            return Err("view matrix must be finite".into());
+        }
+        let r = DMat3::from_mat4(view);
+        if view.row(3) != AFFINE_ROW || !(r.transpose() * r).abs_diff_eq(DMat3::IDENTITY, 1e-9) || r.determinant() < 0.0 {
+            return Err("view matrix must be a rotation and a translation (put scale or mirroring in the model transform)".into());
+        }
+        let eye = -(r.transpose() * view.w_axis.truncate());
+        let (up, back) = (r.row(1), r.row(2));
+        let (near, far) = near_far_of(&projection)?;
+        Camera::new(eye, eye - back, up, Projection::Matrix(projection), near, far)
+    }
+
+    /// A camera from pinhole intrinsics in OpenCV's convention: focal lengths
+    /// `fx`, `fy` and principal point `cx`, `cy` in pixels (pixel (0, 0)'s
+    /// centre at (0, 0)) for a `width` x `height` image, and the world-to-camera
+    /// matrix `extrinsics` in OpenCV's camera axes (+x right, +y down, +z forward).
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_intrinsics(fx: f64, fy: f64, cx: f64, cy: f64, width: f64, height: f64, near: f64, far: f64, extrinsics: DMat4) -> Result<Camera, String> {
+        if ![fx, fy, cx, cy, width, height, near, far].iter().all(|v| v.is_finite()) || fx <= 0.0 || fy <= 0.0 || width <= 0.0 || height <= 0.0 {
+            return Err(format!("intrinsics must be finite with fx, fy, width, height > 0, got fx={fx}, fy={fy}, width={width}, height={height}"));
+        }
+        if !(near > 0.0 && near < far) {
+            return Err(format!("intrinsics need 0 < near < far, got near={near}, far={far}"));
+        }
+        // OpenCV's camera axes to OpenGL's: y and z turn round.
+        let flip = DMat4::from_diagonal(DVec4::new(1.0, -1.0, -1.0, 1.0));
+        // u + 1/2 = (x_ndc + 1) W / 2 with u = fx X / Z + cx, and likewise v down the rows.
+        let projection = DMat4::from_cols(
+            DVec4::new(2.0 * fx / width, 0.0, 0.0, 0.0),
+            DVec4::new(0.0, 2.0 * fy / height, 0.0, 0.0),
+            DVec4::new(1.0 - (2.0 * cx + 1.0) / width, (2.0 * cy + 1.0) / height - 1.0, (far + near) / (near - far), -1.0),
+            DVec4::new(0.0, 0.0, 2.0 * far * near / (near - far), 0.0),
+        );
+        Camera::from_matrices(flip * extrinsics, projection)
     }
 
     /// Frame a bounding sphere (`centre`, `radius`) from `direction` (towards
@@ -80,6 +158,7 @@ impl Camera {
         let dir = direction.as_dvec3().try_normalize().ok_or("fit direction must not be zero")?;
         let up = if dir.cross(DVec3::Y).length() < 1e-6 { DVec3::Z } else { DVec3::Y };
         let (projection, dist) = match projection {
+            Projection::Matrix(_) => return Err("fit needs a field of view or an orthographic projection, not a projection matrix".into()),
             Projection::Perspective { fov_y } => {
                 let half_y = (fov_y.to_radians() * 0.5).tan();
                 let half = half_y.min(half_y * aspect).atan();
@@ -87,10 +166,7 @@ impl Camera {
             }
             Projection::Orthographic { .. } => (Projection::Orthographic { height: 2.0 * r / aspect.min(1.0) }, 3.0 * r),
         };
-        let near = match projection {
-            Projection::Perspective { .. } => ((dist - r) * 0.5).max(dist * 1e-4),
-            Projection::Orthographic { .. } => 0.0,
-        };
+        let near = if projection_is_perspective(&projection) { ((dist - r) * 0.5).max(dist * 1e-4) } else { 0.0 };
         Camera::new(c + dir * dist, c, up, projection, near, dist + 2.0 * r)
     }
 
@@ -124,6 +200,7 @@ impl Camera {
                     DVec4::new(0.0, 0.0, -(f + n) / (f - n), 1.0),
                 )
             }
+            Projection::Matrix(m) => m,
         }
     }
 
@@ -133,7 +210,15 @@ impl Camera {
     }
 
     pub fn is_perspective(&self) -> bool {
-        matches!(self.projection, Projection::Perspective { .. })
+        projection_is_perspective(&self.projection)
+    }
+}
+
+fn projection_is_perspective(p: &Projection) -> bool {
+    match p {
+        Projection::Perspective { .. } => true,
+        Projection::Orthographic { .. } => false,
+        Projection::Matrix(m) => m.row(3) == PERSPECTIVE_ROW,
     }
 }
 
@@ -160,6 +245,31 @@ mod tests {
         assert!((near.z / near.w + 1.0).abs() < 1e-12);
         assert!((far.z / far.w - 1.0).abs() < 1e-12);
         assert!(c.projection_matrix(1.0).abs_diff_eq(DMat4::perspective_rh_gl(60f64.to_radians(), 1.0, 1.0, 9.0), 1e-12));
+    }
+
+    #[test]
+    fn matrices_round_trip() {
+        let c = Camera::new(DVec3::new(1.0, 2.0, 5.0), DVec3::new(0.2, -0.1, 0.0), DVec3::Y, Projection::Perspective { fov_y: 50.0 }, 0.5, 20.0).unwrap();
+        let m = Camera::from_matrices(c.view(), c.projection_matrix(1.5)).unwrap();
+        assert!(m.view().abs_diff_eq(c.view(), 1e-12) && m.projection_matrix(3.0) == c.projection_matrix(1.5));
+        assert!((m.near - 0.5).abs() < 1e-12 && (m.far - 20.0).abs() < 1e-9 && m.is_perspective());
+        let o = Camera::new(DVec3::Z * 4.0, DVec3::ZERO, DVec3::Y, Projection::Orthographic { height: 3.0 }, 1.0, 9.0).unwrap();
+        let m = Camera::from_matrices(o.view(), o.projection_matrix(1.0)).unwrap();
+        assert!(!m.is_perspective() && (m.near - 1.0).abs() < 1e-12 && (m.far - 9.0).abs() < 1e-12);
+        assert!(Camera::from_matrices(DMat4::from_scale(DVec3::splat(2.0)), c.projection_matrix(1.0)).is_err());
+        assert!(Camera::from_matrices(c.view(), DMat4::IDENTITY * 2.0).is_err());
+    }
+
+    #[test]
+    fn intrinsics_put_a_point_at_its_pixel() {
+        // OpenCV: u = fx X / Z + cx, v = fy Y / Z + cy, camera at the origin looking down +z.
+        let (fx, fy, cx, cy, w, h) = (500.0, 520.0, 310.0, 245.0, 640.0, 480.0);
+        let c = Camera::from_intrinsics(fx, fy, cx, cy, w, h, 0.1, 100.0, DMat4::IDENTITY).unwrap();
+        let p = DVec3::new(0.3, -0.2, 2.5);
+        let clip = c.projection_matrix(w / h) * c.view() * p.extend(1.0);
+        let (xw, yw) = ((clip.x / clip.w + 1.0) * w / 2.0, (1.0 - clip.y / clip.w) * h / 2.0);
+        assert!((xw - 0.5 - (fx * p.x / p.z + cx)).abs() < 1e-9 && (yw - 0.5 - (fy * p.y / p.z + cy)).abs() < 1e-9, "{xw} {yw}");
+        assert!((clip.w - 2.5).abs() < 1e-12);
     }
 
     #[test]

@@ -5,12 +5,43 @@
 use crate::error::{Error, Result};
 use image::codecs::png::PngEncoder;
 use image::{ExtendedColorType, ImageEncoder};
+
+/// The pixel layouts PNG output takes: 1 (grey), 2 (grey and alpha), 3 (RGB)
+/// or 4 (RGBA) channels of 8 or 16 bits (16-bit samples in native byte order).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Layout {
+    pub channels: u8,
+    pub sixteen_bit: bool,
+}
+
+impl Layout {
+    pub const RGB8: Layout = Layout { channels: 3, sixteen_bit: false };
+
+    fn colour_type(self) -> Option<ExtendedColorType> {
+        use ExtendedColorType::*;
+        Some(match (self.channels, self.sixteen_bit) {
+            (1, false) => L8,
+            (2, false) => La8,
+            (3, false) => Rgb8,
+            (4, false) => Rgba8,
+            (1, true) => L16,
+            (2, true) => La16,
+            (3, true) => Rgb16,
+            (4, true) => Rgba16,
+            _ => return None,
+        })
+    }
+
+    fn bytes_per_pixel(self) -> usize {
+        self.channels as usize * if self.sixteen_bit { 2 } else { 1 }
+    }
+}
 use std::fs::File;
 use std::io::Write;
 use std::path::Path;
 
 /// An image with row 0 at the top.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Frame {
     pub width: u32,
     pub height: u32,
@@ -22,6 +53,15 @@ pub struct Frame {
     pub depth: Option<Vec<f32>>,
     /// The scene index of the triangle drawn at each pixel, -1 where none, where asked for.
     pub ids: Option<Vec<i64>>,
+    /// Where asked for, 16-bit RGB (`round(clamp(c, 0, 1) * 65535)`, sRGB-encoded where asked).
+    pub rgb16: Option<Vec<u16>>,
+    /// Where asked for, coverage: 255 where a triangle is drawn, 0 elsewhere.
+    pub alpha: Option<Vec<u8>>,
+    /// Where asked for, per pixel the perspective-correct weights of the
+    /// drawn triangle's three vertices (in the mesh's index order), -1 where none.
+    pub bary: Option<Vec<f32>>,
+    /// Where asked for, per pixel the world-space unit surface normal, 0 where none.
+    pub normals: Option<Vec<f32>>,
     /// What the renderer decided, mesh by mesh.
     pub report: Vec<MeshReport>,
     /// Where asked for, per scene triangle, Auto's bounds on the error of
@@ -44,25 +84,26 @@ pub struct MeshReport {
 
 impl Frame {
     pub fn save_png(&self, path: &Path) -> Result<()> {
-        write_png(path, self.width, self.height, &self.rgb)
+        write_png(path, self.width, self.height, &self.rgb, Layout::RGB8)
     }
 }
 
-/// An 8-bit RGB image encoded as PNG, in memory.
-pub fn encode_png(width: u32, height: u32, rgb: &[u8]) -> Result<Vec<u8>> {
-    if rgb.len() != 3 * width as usize * height as usize {
-        return Err(Error::Invalid(format!("{} bytes is not a {width}x{height} RGB image", rgb.len())));
+/// An image encoded as PNG, in memory.
+pub fn encode_png(width: u32, height: u32, pixels: &[u8], layout: Layout) -> Result<Vec<u8>> {
+    let colour = layout.colour_type().ok_or_else(|| Error::Invalid(format!("a PNG has 1 to 4 channels, not {}", layout.channels)))?;
+    if pixels.len() != layout.bytes_per_pixel() * width as usize * height as usize {
+        return Err(Error::Invalid(format!("{} bytes is not a {width}x{height} {colour:?} image", pixels.len())));
     }
     let mut png = Vec::new();
     PngEncoder::new(&mut png)
-        .write_image(rgb, width, height, ExtendedColorType::Rgb8)
+        .write_image(pixels, width, height, colour)
         .map_err(|e| Error::Invalid(format!("cannot encode a {width}x{height} PNG: {e}")))?;
     Ok(png)
 }
 
-/// Write an 8-bit RGB image as PNG, atomically.
-pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<()> {
-    let png = encode_png(width, height, rgb)?;
+/// Write an image as PNG, atomically.
+pub fn write_png(path: &Path, width: u32, height: u32, pixels: &[u8], layout: Layout) -> Result<()> {
+    let png = encode_png(width, height, pixels, layout)?;
     let io = |e: &dyn std::fmt::Display| Error::Io { path: path.to_path_buf(), message: e.to_string() };
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
@@ -96,11 +137,15 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("a.png");
         let rgb: Vec<u8> = (0..2 * 3 * 3).map(|i| i as u8 * 10).collect();
-        write_png(&path, 3, 2, &rgb).unwrap();
+        write_png(&path, 3, 2, &rgb, Layout::RGB8).unwrap();
         let back = image::open(&path).unwrap().to_rgb8();
         assert_eq!(back.as_raw(), &rgb);
-        assert!(write_png(&dir.join("missing/b.png"), 3, 2, &rgb).is_err());
-        assert!(write_png(&dir.join("c.png"), 3, 3, &rgb).is_err());
+        let grey16: Vec<u16> = vec![0, 1, 256, 65535, 1000, 7];
+        let bytes: Vec<u8> = grey16.iter().flat_map(|v| v.to_ne_bytes()).collect();
+        write_png(&path, 3, 2, &bytes, Layout { channels: 1, sixteen_bit: true }).unwrap();
+        assert_eq!(image::open(&path).unwrap().to_luma16().as_raw(), &grey16);
+        assert!(write_png(&dir.join("missing/b.png"), 3, 2, &rgb, Layout::RGB8).is_err());
+        assert!(write_png(&dir.join("c.png"), 3, 3, &rgb, Layout::RGB8).is_err());
         let left: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(left, vec![std::ffi::OsString::from("a.png")]);
         std::fs::remove_dir_all(&dir).unwrap();

@@ -12,12 +12,14 @@ pub mod light;
 pub mod lighting;
 pub mod mesh;
 pub mod normals;
+pub mod outputs;
 pub mod obj;
 pub mod polygon;
 pub mod raster;
 pub mod render;
 pub mod shade;
 pub mod shapes;
+pub mod transform;
 pub mod vertex;
 
 #[cfg(feature = "python")]
@@ -31,3 +33,4 @@ pub use lighting::{shade_point, Lights, SpecularModel, Viewer};
 pub use mesh::Mesh;
 pub use render::{render, RenderSettings, Scene, SceneItem};
 pub use shade::ShadingMode;
+pub use transform::Transform;

@@ -78,7 +78,7 @@ impl Mesh {
                 (positions, indices, None, n, None)
             }
         };
-        let sphere = bounding_sphere(&positions, &indices);
+        let sphere = sphere_of(&positions, &indices);
         Ok(Mesh {
             positions,
             indices,
@@ -127,7 +127,8 @@ fn bounds(positions: &[Vec3], indices: &[[u32; 3]]) -> (Vec3, Vec3) {
     (lo, hi)
 }
 
-fn bounding_sphere(positions: &[Vec3], indices: &[[u32; 3]]) -> (Vec3, f32) {
+/// The bounding sphere of `Mesh::bounding_sphere` for any positions (posed meshes').
+pub fn sphere_of(positions: &[Vec3], indices: &[[u32; 3]]) -> (Vec3, f32) {
     let (lo, hi) = bounds(positions, indices);
     let c = (lo + hi) * 0.5;
     let r = indices.iter().flatten().map(|&v| (positions[v as usize] - c).length()).fold(0.0f32, f32::max);

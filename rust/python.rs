@@ -4,7 +4,7 @@
 
 use crate::camera::{Camera, Projection, DEFAULT_VIEW_DIRECTION};
 use crate::error::Error;
-use crate::frame::write_png;
+use crate::frame::{encode_png, write_png, Layout};
 use crate::light::{Attenuation, Light, LightColours, LightKind, Material};
 use crate::lighting::SpecularModel;
 use crate::mesh::Mesh;
@@ -12,9 +12,10 @@ use crate::obj::{load_obj, ObjOptions};
 use crate::render::{render, RenderSettings, Scene, SceneItem};
 use crate::shade::ShadingMode;
 use crate::shapes;
-use glam::{DVec3, Vec3};
+use crate::transform::{pose, Transform};
+use glam::{DMat4, DVec3, Vec3};
 use numpy::ndarray::{Array2, Array3};
-use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray2, PyReadonlyArray3, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyTypeError, PyUserWarning, PyValueError};
 use pyo3::prelude::*;
@@ -98,6 +99,23 @@ fn triangles(obj: &Bound<'_, PyAny>) -> PyResult<Vec<[u32; 3]>> {
         return Err(invalid(format!("face {} has index {}, outside 0..{}", i / 3, s[i], u32::MAX)));
     }
     Ok(s.chunks_exact(3).map(|t| [t[0] as u32, t[1] as u32, t[2] as u32]).collect())
+}
+
+/// A 4x4 matrix from anything NumPy reads as one (row-major, column vectors: p' = M @ p).
+fn matrix4(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<DMat4> {
+    let np = obj.py().import("numpy")?;
+    let arr = np.call_method1("asarray", (obj, "float64")).map_err(|_| PyTypeError::new_err(format!("{what} must be a 4x4 array of numbers")))?;
+    let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
+    if shape != [4, 4] {
+        return Err(invalid(format!("{what} must have shape (4, 4), got {shape:?}")));
+    }
+    let arr: PyReadonlyArray2<f64> = np.call_method1("ascontiguousarray", (arr,))?.extract()?;
+    let rows: [f64; 16] = arr.as_slice()?.try_into().expect("16 values");
+    Ok(DMat4::from_cols_array(&rows).transpose())
+}
+
+fn matrix_to_array<'py>(py: Python<'py>, m: DMat4) -> Bound<'py, PyArray2<f64>> {
+    vec_to_array2(py, m.transpose().to_cols_array().to_vec(), 4, 4)
 }
 
 fn vec_to_array2<T: numpy::Element>(py: Python<'_>, v: Vec<T>, rows: usize, cols: usize) -> Bound<'_, PyArray2<T>> {
@@ -532,6 +550,27 @@ impl PyCamera {
         Camera::fit(c, r, dir, projection(fov, orthographic, 2.0), aspect, margin).map(Self).map_err(invalid)
     }
 
+    /// A camera from a 4x4 world-to-view matrix (rotation and translation; the
+    /// camera looks down its -z axis, y up: OpenGL's convention) and a 4x4
+    /// view-to-clip matrix (OpenGL's clip volume), used as given at any image size.
+    #[staticmethod]
+    fn from_matrices(view: &Bound<'_, PyAny>, projection: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Camera::from_matrices(matrix4(view, "view matrix")?, matrix4(projection, "projection matrix")?).map(Self).map_err(invalid)
+    }
+
+    /// A camera from pinhole intrinsics in OpenCV's convention (pixels; the
+    /// centre of pixel (0, 0) at (0, 0); camera axes +x right, +y down, +z
+    /// forward) for a `width` x `height` image. `extrinsics` is OpenCV's 4x4
+    /// world-to-camera matrix [R | t] (default: the camera at the origin
+    /// looking down +z, image +y down world -y).
+    #[staticmethod]
+    #[pyo3(signature = (fx, fy, cx, cy, width, height, near=0.1, far=100.0, extrinsics=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn from_intrinsics(fx: f64, fy: f64, cx: f64, cy: f64, width: f64, height: f64, near: f64, far: f64, extrinsics: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let e = extrinsics.map(|e| matrix4(e, "extrinsics")).transpose()?.unwrap_or(DMat4::IDENTITY);
+        Camera::from_intrinsics(fx, fy, cx, cy, width, height, near, far, e).map(Self).map_err(invalid)
+    }
+
     /// The same projection, moved to look from `eye` at `target`.
     #[pyo3(signature = (eye, target=[0.0, 0.0, 0.0], up=None))]
     fn look_at(&self, eye: [f64; 3], target: [f64; 3], up: Option<[f64; 3]>) -> PyResult<Self> {
@@ -568,7 +607,7 @@ impl PyCamera {
     fn fov(&self) -> Option<f64> {
         match self.0.projection {
             Projection::Perspective { fov_y } => Some(fov_y),
-            Projection::Orthographic { .. } => None,
+            Projection::Orthographic { .. } | Projection::Matrix(_) => None,
         }
     }
     /// Height of the orthographic view volume (None for perspective cameras).
@@ -576,23 +615,25 @@ impl PyCamera {
     fn height(&self) -> Option<f64> {
         match self.0.projection {
             Projection::Orthographic { height } => Some(height),
-            Projection::Perspective { .. } => None,
+            Projection::Perspective { .. } | Projection::Matrix(_) => None,
         }
     }
     /// The 4x4 world-to-view matrix (column vectors: p_view = V @ p).
     fn view_matrix<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        vec_to_array2(py, self.0.view().transpose().to_cols_array().to_vec(), 4, 4)
+        matrix_to_array(py, self.0.view())
     }
-    /// The 4x4 view-to-clip matrix for an image of `aspect` = width / height.
+    /// The 4x4 view-to-clip matrix for an image of `aspect` = width / height
+    /// (a camera built from a matrix returns that matrix, whatever the aspect).
     #[pyo3(signature = (aspect=1.0))]
     fn projection_matrix<'py>(&self, py: Python<'py>, aspect: f64) -> Bound<'py, PyArray2<f64>> {
-        vec_to_array2(py, self.0.projection_matrix(aspect).transpose().to_cols_array().to_vec(), 4, 4)
+        matrix_to_array(py, self.0.projection_matrix(aspect))
     }
     fn __repr__(&self) -> String {
         let c = &self.0;
         let proj = match c.projection {
             Projection::Perspective { fov_y } => format!("fov={fov_y:?}"),
             Projection::Orthographic { height } => format!("orthographic=True, height={height:?}"),
+            Projection::Matrix(m) => format!("projection={:?}", m.transpose().to_cols_array_2d()),
         };
         format!("Camera(eye={:?}, target={:?}, up={:?}, {proj}, near={:?}, far={:?})", d3(c.eye), d3(c.target), d3(c.up), c.near, c.far)
     }
@@ -603,7 +644,7 @@ impl PyCamera {
 /// Meshes with their materials, lights, the global ambient light and the background colour.
 #[pyclass(name = "Scene", module = "raster", subclass)]
 pub struct PyScene {
-    items: Vec<(Py<PyMesh>, Option<PyMaterial>)>,
+    items: Vec<(Py<PyMesh>, Option<PyMaterial>, Transform)>,
     lights: Vec<PyObject>,
     ambient: Vec3,
     background: Vec3,
@@ -612,7 +653,7 @@ pub struct PyScene {
 impl PyScene {
     fn bounding_sphere(&self) -> Option<(Vec3, f32)> {
         // The sphere around all the items' spheres' bounding box.
-        let spheres: Vec<(Vec3, f32)> = self.items.iter().map(|(m, _)| m.get().0.bounding_sphere()).collect();
+        let spheres: Vec<(Vec3, f32)> = self.items.iter().filter_map(|(m, _, t)| pose(&m.get().0, t).ok().map(|p| p.sphere)).collect();
         let lo = spheres.iter().map(|(c, r)| *c - *r).reduce(Vec3::min)?;
         let hi = spheres.iter().map(|(c, r)| *c + *r).reduce(Vec3::max)?;
         let c = (lo + hi) * 0.5;
@@ -655,10 +696,19 @@ impl PyScene {
         Ok(s)
     }
 
-    /// Add a mesh; `material` replaces the mesh's own materials (from its MTL) if given.
-    #[pyo3(signature = (mesh, material=None))]
-    fn add(&mut self, mesh: Py<PyMesh>, material: Option<PyMaterial>) {
-        self.items.push((mesh, material));
+    /// Add an instance of a mesh: `material` replaces the mesh's own materials
+    /// (from its MTL) if given; `transform` is a 4x4 model matrix (column
+    /// vectors, p_world = M @ p; see raster.transform) placing it in the
+    /// world. The mesh's arrays are shared, not copied, between instances.
+    #[pyo3(signature = (mesh, material=None, transform=None))]
+    fn add(&mut self, mesh: Py<PyMesh>, material: Option<PyMaterial>, transform: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+        let transform = match transform {
+            Some(t) => Transform::new(matrix4(t, "transform")?).map_err(invalid)?,
+            None => Transform::IDENTITY,
+        };
+        pose(&mesh.get().0, &transform).map_err(invalid)?;
+        self.items.push((mesh, material, transform));
+        Ok(())
     }
 
     fn add_light(&mut self, light: Bound<'_, PyAny>) -> PyResult<()> {
@@ -670,7 +720,12 @@ impl PyScene {
     /// The (mesh, material or None) pairs in drawing order.
     #[getter]
     fn meshes(&self, py: Python<'_>) -> Vec<(Py<PyMesh>, Option<PyMaterial>)> {
-        self.items.iter().map(|(m, mat)| (m.clone_ref(py), mat.clone())).collect()
+        self.items.iter().map(|(m, mat, _)| (m.clone_ref(py), mat.clone())).collect()
+    }
+    /// The instances' 4x4 model matrices, in the order of `meshes`.
+    #[getter]
+    fn transforms<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray2<f64>>> {
+        self.items.iter().map(|(_, _, t)| matrix_to_array(py, t.matrix())).collect()
     }
     #[getter]
     fn lights(&self, py: Python<'_>) -> Vec<PyObject> {
@@ -687,7 +742,7 @@ impl PyScene {
 
     /// Render the scene to a Frame. The GIL is released while rendering, and
     /// Ctrl-C stops a long render within a fraction of a second.
-    #[pyo3(signature = (camera, width, height, shading="phong", specular="blinn", local_viewer=None, two_sided=false, cull_back_faces=false, threads=None, linear=false, depth=false, ids=false, tolerance=1.0, error_bounds=false, dry_run=false))]
+    #[pyo3(signature = (camera, width, height, shading="phong", specular="blinn", local_viewer=None, two_sided=false, cull_back_faces=false, threads=None, linear=false, depth=false, ids=false, tolerance=1.0, error_bounds=false, dry_run=false, bary=false, normals=false, srgb=false, bit_depth=8, alpha=false))]
     #[allow(clippy::too_many_arguments)]
     fn render(
         &self,
@@ -707,7 +762,15 @@ impl PyScene {
         tolerance: f32,
         error_bounds: bool,
         dry_run: bool,
+        bary: bool,
+        normals: bool,
+        srgb: bool,
+        bit_depth: u32,
+        alpha: bool,
     ) -> PyResult<PyFrame> {
+        if bit_depth != 8 && bit_depth != 16 {
+            return Err(invalid(format!("bit_depth must be 8 or 16, got {bit_depth}")));
+        }
         let dim = |v: i64| u32::try_from(v).map_err(|_| invalid(format!("image size {width}x{height} is invalid: sides must be positive")));
         let threads = threads.map(|t| usize::try_from(t).map_err(|_| invalid(format!("threads must be positive, got {t}")))).transpose()?;
         let settings = RenderSettings {
@@ -722,12 +785,17 @@ impl PyScene {
             linear,
             depth,
             ids,
+            bary,
+            normals,
+            srgb,
+            rgb16: bit_depth == 16,
+            alpha,
             tolerance,
             error_bounds,
             dry_run,
         };
         let scene = Scene {
-            items: self.items.iter().map(|(m, mat)| SceneItem { mesh: m.get().0.clone(), material: mat.as_ref().map(|m| m.0.clone()) }).collect(),
+            items: self.items.iter().map(|(m, mat, t)| SceneItem { mesh: m.get().0.clone(), material: mat.as_ref().map(|m| m.0.clone()), transform: *t }).collect(),
             lights: self.lights.iter().map(|l| light_of(l.bind(py))).collect::<PyResult<_>>()?,
             ambient: self.ambient,
             background: self.background,
@@ -735,9 +803,14 @@ impl PyScene {
         let camera = camera.0;
         let frame = run_interruptibly(py, move |cancel| render(&scene, &camera, &settings, cancel))?;
         let (w, h) = (frame.width as usize, frame.height as usize);
+        let image3 = |v| Array3::from_shape_vec((h, w, 3), v).expect("frame size").into_pyarray(py).unbind();
         Ok(PyFrame {
             rgb: Array3::from_shape_vec((h, w, 3), frame.rgb).expect("frame size").into_pyarray(py).unbind(),
-            linear: frame.linear.map(|l| Array3::from_shape_vec((h, w, 3), l).expect("frame size").into_pyarray(py).unbind()),
+            rgb16: frame.rgb16.map(|v| Array3::from_shape_vec((h, w, 3), v).expect("frame size").into_pyarray(py).unbind()),
+            alpha: frame.alpha.map(|a| vec_to_array2(py, a, h, w).unbind()),
+            bary: frame.bary.map(image3),
+            normals: frame.normals.map(image3),
+            linear: frame.linear.map(image3),
             depth: frame.depth.map(|d| vec_to_array2(py, d, h, w).unbind()),
             ids: frame.ids.map(|d| vec_to_array2(py, d, h, w).unbind()),
             error_bounds: frame.error_bounds.map(|b| {
@@ -804,6 +877,22 @@ pub struct PyFrame {
     /// meshes' triangles numbered in order), -1 where none; where asked for.
     #[pyo3(get)]
     ids: Option<Py<PyArray2<i64>>>,
+    /// (H, W, 3) uint16 colour, `round(clamp(c, 0, 1) * 65535)` (sRGB-encoded
+    /// with `srgb=True`); with `bit_depth=16`.
+    #[pyo3(get)]
+    rgb16: Option<Py<PyArray3<u16>>>,
+    /// (H, W) uint8 coverage: 255 where a triangle is drawn, 0 elsewhere; with `alpha=True`.
+    #[pyo3(get)]
+    alpha: Option<Py<PyArray2<u8>>>,
+    /// (H, W, 3) float32: the perspective-correct barycentric weights of the
+    /// drawn triangle's vertices, in its index order (PyTorch3D's bary_coords),
+    /// -1 where none; with `bary=True`.
+    #[pyo3(get)]
+    bary: Option<Py<PyArray3<f32>>>,
+    /// (H, W, 3) float32 world-space unit surface normal (the vertex normals
+    /// interpolated as Phong shading uses them), 0 where none; with `normals=True`.
+    #[pyo3(get)]
+    normals: Option<Py<PyArray3<f32>>>,
     /// (T, 2) float32: per scene triangle, the bounds on flat's and Gouraud's
     /// error against Phong in 8-bit levels (NaN where not drawn, inf where no
     /// bound can be given); where asked for. Asking makes auto bound, and
@@ -848,16 +937,27 @@ impl PyFrame {
         };
         Ok(arr)
     }
-    /// Write the RGB image as a PNG file, atomically (no partial file on failure).
-    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
-        save_png(py, path, self.rgb.bind(py).readonly())
+    /// The image as rendered: `rgb16` where rendered with `bit_depth=16`, else
+    /// `rgb`, with the coverage as a fourth (alpha) channel where rendered with `alpha=True`.
+    fn image<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let np = py.import("numpy")?;
+        let colour = match &self.rgb16 {
+            Some(c) => c.bind(py).clone().into_any(),
+            None => self.rgb.bind(py).clone().into_any(),
+        };
+        let Some(alpha) = &self.alpha else { return Ok(colour) };
+        let alpha = alpha.bind(py).clone().into_any();
+        let alpha = if self.rgb16.is_some() { alpha.call_method1("astype", ("uint16",))?.call_method1("__mul__", (257,))? } else { alpha };
+        np.call_method1("dstack", ((colour, alpha),))
     }
-    /// The RGB image as PNG bytes: Jupyter shows a Frame as its image.
+    /// Write `image()` as a PNG file, atomically (no partial file on failure).
+    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        save_png(py, path, &self.image(py)?)
+    }
+    /// The image as PNG bytes: Jupyter shows a Frame as its image.
     fn _repr_png_<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyBytes>> {
-        let (w, h) = (self.width(py) as u32, self.height(py) as u32);
-        let rgb = self.rgb.bind(py).readonly();
-        let data = rgb.as_slice()?.to_vec();
-        let png = py.allow_threads(|| crate::frame::encode_png(w, h, &data)).map_err(to_py)?;
+        let (w, h, layout, data) = png_pixels(&self.image(py)?)?;
+        let png = py.allow_threads(|| encode_png(w, h, &data, layout)).map_err(to_py)?;
         Ok(pyo3::types::PyBytes::new(py, &png))
     }
     /// The RGB image as a PIL image (needs Pillow).
@@ -871,20 +971,39 @@ impl PyFrame {
     }
 }
 
-fn save_png(py: Python<'_>, path: PathBuf, rgb: PyReadonlyArray3<'_, u8>) -> PyResult<()> {
-    let shape = rgb.shape().to_vec();
-    if shape[2] != 3 {
-        return Err(invalid(format!("an image to save must have shape (H, W, 3), got {shape:?}")));
-    }
-    let data = rgb.as_array().iter().copied().collect::<Vec<u8>>();
-    py.allow_threads(|| write_png(&path, shape[1] as u32, shape[0] as u32, &data)).map_err(to_py)
+/// An image array's size, layout and bytes (16-bit samples in native order):
+/// (H, W) grey or (H, W, C) with C = 1 to 4, uint8 or uint16.
+fn png_pixels(image: &Bound<'_, PyAny>) -> PyResult<(u32, u32, Layout, Vec<u8>)> {
+    let np = image.py().import("numpy")?;
+    let image = np.call_method1("asarray", (image,))?;
+    let shape: Vec<usize> = image.getattr("shape")?.extract()?;
+    let dtype: String = image.getattr("dtype")?.str()?.extract()?;
+    let (h, w, channels) = match shape[..] {
+        [h, w] => (h, w, 1),
+        [h, w, c] if (1..=4).contains(&c) => (h, w, c),
+        _ => return Err(invalid(format!("an image to save must have shape (H, W) or (H, W, C) with C = 1 to 4, got {shape:?}"))),
+    };
+    let sixteen_bit = match dtype.as_str() {
+        "uint8" => false,
+        "uint16" => true,
+        _ => return Err(PyTypeError::new_err(format!("an image to save must be uint8 or uint16, got {dtype}"))),
+    };
+    let data: Vec<u8> = np.call_method1("ascontiguousarray", (image,))?.call_method0("tobytes")?.extract()?;
+    let (w, h) = (u32::try_from(w).map_err(|_| invalid("image too wide".into()))?, u32::try_from(h).map_err(|_| invalid("image too tall".into()))?);
+    Ok((w, h, Layout { channels: channels as u8, sixteen_bit }, data))
 }
 
-/// Write an (H, W, 3) uint8 array as a PNG file, atomically.
+fn save_png(py: Python<'_>, path: PathBuf, image: &Bound<'_, PyAny>) -> PyResult<()> {
+    let (w, h, layout, data) = png_pixels(image)?;
+    py.allow_threads(|| write_png(&path, w, h, &data, layout)).map_err(to_py)
+}
+
+/// Write an image array as a PNG file, atomically: (H, W) grey, or (H, W, C)
+/// grey, grey and alpha, RGB or RGBA; uint8 or uint16 (a 16-bit PNG).
 #[pyfunction]
 #[pyo3(name = "write_png")]
-fn py_write_png(py: Python<'_>, path: PathBuf, rgb: PyReadonlyArray3<'_, u8>) -> PyResult<()> {
-    save_png(py, path, rgb)
+fn py_write_png(py: Python<'_>, path: PathBuf, image: &Bound<'_, PyAny>) -> PyResult<()> {
+    save_png(py, path, image)
 }
 
 #[pymodule]

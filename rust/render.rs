@@ -12,10 +12,12 @@ use crate::frame::{Frame, MeshReport};
 use crate::light::{reaches, Light, Material};
 use crate::lighting::{Lights, SpecularModel, Viewer};
 use crate::mesh::Mesh;
+use crate::outputs;
 use crate::normals::face_normal;
 use crate::raster::scan::{scan_triangle, Band};
 use crate::raster::setup::{prepare, to_window, Needs, Prepared};
 use crate::shade::{self, Corners, FlatShader, GouraudShader, PhongShader, ShadeContext, ShadingMode, Triangle};
+use crate::transform::{pose, Posed, Transform};
 use crate::vertex::{self, Vertices};
 use glam::{DVec3, DVec4, Vec3};
 use rayon::prelude::*;
@@ -34,11 +36,13 @@ const BAND_ROWS: usize = 16;
 const CHUNK: usize = 1024;
 const CHUNKS_PER_BATCH: usize = 8;
 
-/// A mesh placed in a scene, with a material that overrides its own.
+/// A mesh placed in a scene (an instance): the shared mesh, a material that
+/// overrides its own, and its model transform (transform.rs).
 #[derive(Clone, Debug)]
 pub struct SceneItem {
     pub mesh: Arc<Mesh>,
     pub material: Option<Material>,
+    pub transform: Transform,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -66,6 +70,16 @@ pub struct RenderSettings {
     pub depth: bool,
     /// The id buffer: which triangle is drawn at each pixel.
     pub ids: bool,
+    /// Each pixel's perspective-correct barycentric weights over its triangle's vertices.
+    pub bary: bool,
+    /// The normal map: each pixel's world-space surface normal.
+    pub normals: bool,
+    /// Encode `rgb` (and `rgb16`) with the sRGB transfer function.
+    pub srgb: bool,
+    /// A 16-bit copy of the colour.
+    pub rgb16: bool,
+    /// An alpha channel: 255 where a triangle covers the pixel, 0 elsewhere.
+    pub alpha: bool,
     /// Auto shading's tolerance, in 8-bit levels.
     pub tolerance: f32,
     /// Decide everything (modes, lights) but draw nothing: for `explain`.
@@ -88,6 +102,11 @@ impl Default for RenderSettings {
             linear: false,
             depth: false,
             ids: false,
+            bary: false,
+            normals: false,
+            srgb: false,
+            rgb16: false,
+            alpha: false,
             tolerance: 1.0,
             dry_run: false,
             error_bounds: false,
@@ -174,6 +193,8 @@ impl ChunkWork {
 /// What assembling one mesh's triangles reads.
 struct Assembly<'a> {
     mesh: &'a Mesh,
+    /// Its vertices in world space.
+    posed: &'a Posed<'a>,
     verts: &'a Vertices,
     ctx: &'a ShadeContext<'a>,
     mode: ShadingMode,
@@ -200,7 +221,8 @@ impl Assembly<'_> {
     /// plane, set up each piece and hand it to `out`.
     fn triangle(&self, f: usize, out: &mut ChunkWork) {
         let [i0, i1, i2] = self.mesh.indices[f];
-        let idx = [i0 as usize, i1 as usize, i2 as usize];
+        // A mirrored instance is wound the other way: reversed, its front faces stay front.
+        let idx = if self.posed.mirror { [i0 as usize, i2 as usize, i1 as usize] } else { [i0 as usize, i1 as usize, i2 as usize] };
         let clip = [self.verts.clip[idx[0]], self.verts.clip[idx[1]], self.verts.clip[idx[2]]];
         if outside_frustum(&clip) {
             return;
@@ -234,18 +256,18 @@ impl Assembly<'_> {
     /// Triangle `f` as shading sees it; None where it has zero area (SPEC.md:
     /// not drawn).
     fn corners(&self, f: usize, idx: &[usize; 3]) -> Option<Corners> {
-        let (mesh, verts) = (self.mesh, self.verts);
+        let (mesh, verts, posed) = (self.mesh, self.verts, self.posed);
         let [i0, i1, i2] = *idx;
-        let positions = [mesh.positions[i0], mesh.positions[i1], mesh.positions[i2]];
+        let positions = [posed.positions[i0], posed.positions[i1], posed.positions[i2]];
         let face = face_normal(positions[0], positions[1], positions[2])?;
         let material = material_index(mesh, self.overridden, f);
         // Gouraud's vertex colours, where the vertex stage lit the vertex with this material.
         let colour = |i: usize| {
-            (!verts.colours.is_empty() && verts.colour_material[i] == material && mesh.normals[i] != Vec3::ZERO).then(|| verts.colours[i])
+            (!verts.colours.is_empty() && verts.colour_material[i] == material && posed.normals[i] != Vec3::ZERO).then(|| verts.colours[i])
         };
         Some(Corners {
             positions,
-            normals: [mesh.normals[i0], mesh.normals[i1], mesh.normals[i2]],
+            normals: [posed.normals[i0], posed.normals[i1], posed.normals[i2]],
             face_normal: face,
             material,
             colours: [colour(i0), colour(i1), colour(i2)],
@@ -296,7 +318,7 @@ impl Assembly<'_> {
             }
             let (a, b, face_normal) = shade::inputs(mode, self.ctx, &corners, p.front);
             let needs = Needs {
-                weights: mode != ShadingMode::Flat,
+                weights: mode != ShadingMode::Flat || self.settings.bary || self.settings.normals,
                 position: mode == ShadingMode::Phong,
                 view_depth: self.settings.depth,
             };
@@ -337,7 +359,13 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
     let mut zbuf = vec![0f32; pixels];
     let mut linear = settings.linear.then(|| vec![0f32; 3 * pixels]);
     let mut depth = settings.depth.then(|| vec![0f32; pixels]);
-    let mut ids = settings.ids.then(|| vec![0i64; pixels]);
+    // The barycentrics of mirrored instances and the normal map are finished from the ids (outputs.rs).
+    let finish = settings.bary || settings.normals;
+    let mut ids = (settings.ids || finish).then(|| vec![0i64; pixels]);
+    let mut bary = finish.then(|| vec![0f32; 3 * pixels]);
+    let mut colour = (settings.srgb || settings.rgb16).then(|| vec![0f32; 3 * pixels]);
+    // Per instance: its first triangle id, and where the normal map needs it, its posed vertices.
+    let mut instances: Vec<outputs::Instance> = Vec::with_capacity(scene.items.len());
     let mut report = Vec::with_capacity(scene.items.len());
     let total: usize = scene.items.iter().map(|i| i.mesh.indices.len()).sum();
     let mut error_bounds = settings.error_bounds.then(|| vec![f32::NAN; 2 * total]);
@@ -346,6 +374,8 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         let mut lin = linear.as_deref_mut().map(|l| l.chunks_mut(3 * rows));
         let mut dep = depth.as_deref_mut().map(|d| d.chunks_mut(rows));
         let mut id = ids.as_deref_mut().map(|d| d.chunks_mut(rows));
+        let mut bar = bary.as_deref_mut().map(|d| d.chunks_mut(3 * rows));
+        let mut col = colour.as_deref_mut().map(|d| d.chunks_mut(3 * rows));
         let mut bands: Vec<Band> = rgb
             .chunks_mut(3 * rows)
             .zip(zbuf.chunks_mut(rows))
@@ -359,6 +389,8 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                 linear: lin.as_mut().and_then(|it| it.next()),
                 depth: dep.as_mut().and_then(|it| it.next()),
                 ids: id.as_mut().and_then(|it| it.next()),
+                bary: bar.as_mut().and_then(|it| it.next()),
+                colour: col.as_mut().and_then(|it| it.next()),
             })
             .collect();
         bands.par_iter_mut().for_each(|b| b.clear(scene.background));
@@ -373,8 +405,9 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         let mut first_id = 0u32;
         for item in &scene.items {
             let mesh = &*item.mesh;
+            let posed = pose(mesh, &item.transform).map_err(Error::Invalid)?;
             // Model no more than the mesh needs: lights that cannot reach its bounding sphere are left out.
-            let (centre, radius) = mesh.bounding_sphere();
+            let (centre, radius) = posed.sphere;
             let mut mesh_report = MeshReport { triangles: mesh.indices.len(), ..Default::default() };
             let mut kept = Vec::with_capacity(scene.lights.len());
             for (i, light) in scene.lights.iter().enumerate() {
@@ -394,13 +427,13 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             };
             let ctx = ShadeContext { materials, lights: &lights, model: settings.specular, viewer, two_sided: settings.two_sided };
             let overridden = item.material.is_some();
-            let mut verts = vertex::transform(mesh, &view, &proj, &planes, settings.width, settings.height);
+            let mut verts = vertex::transform(&posed.positions, &view, &proj, &planes, settings.width, settings.height);
             // Gouraud lights every vertex once; auto lights only the corners of
             // the triangles it draws in Gouraud (usually far fewer), at setup.
             if settings.shading == ShadingMode::Gouraud {
-                vertex::light_vertices(&mut verts, mesh, &ctx, |f| material_index(mesh, overridden, f));
+                vertex::light_vertices(&mut verts, &posed.positions, &posed.normals, &mesh.indices, &ctx, |f| material_index(mesh, overridden, f));
             }
-            let asm = Assembly { mesh, verts: &verts, ctx: &ctx, mode: settings.shading, planes, settings, overridden, first_id };
+            let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: settings.shading, planes, settings, overridden, first_id };
             let n = mesh.indices.len();
             for batch in (0..n).step_by(CHUNK * CHUNKS_PER_BATCH) {
                 if cancel.load(Ordering::Relaxed) {
@@ -429,6 +462,8 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                     scan_bands(&mut bands, &chunks, &ctx, cancel);
                 }
             }
+            let mirror = posed.mirror;
+            instances.push(outputs::Instance { first_id, mesh, mirror, posed: settings.normals.then_some(posed) });
             first_id += n as u32;
             report.push(mesh_report);
         }
@@ -437,7 +472,9 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
     if cancel.load(Ordering::Relaxed) {
         return Err(Error::Cancelled);
     }
-    Ok(Frame { width: settings.width, height: settings.height, rgb, linear, depth, ids, report, error_bounds })
+    let mut frame = Frame { width: settings.width, height: settings.height, rgb, linear, depth, ids, report, error_bounds, ..Default::default() };
+    outputs::finish(&mut frame, settings, &zbuf, bary, colour.as_deref(), &instances);
+    Ok(frame)
 }
 
 #[cfg(test)]
@@ -451,7 +488,7 @@ mod tests {
     }
 
     fn scene_of(mesh: Mesh) -> Scene {
-        Scene { items: vec![SceneItem { mesh: Arc::new(mesh), material: Some(flat_white()) }], ..Default::default() }
+        Scene { items: vec![SceneItem { mesh: Arc::new(mesh), material: Some(flat_white()), transform: Transform::IDENTITY }], ..Default::default() }
     }
 
     fn settings(w: u32, h: u32) -> RenderSettings {
@@ -544,11 +581,12 @@ mod tests {
     fn coverage_counts(mesh: &Mesh, cam: &Camera, w: u32, h: u32, cull: bool) -> Vec<u8> {
         let settings = RenderSettings { width: w, height: h, cull_back_faces: cull, shading: ShadingMode::Flat, ..Default::default() };
         let planes = ClipPlanes::new(w, h);
-        let verts = vertex::transform(mesh, &cam.view(), &cam.projection_matrix(w as f64 / h as f64), &planes, w, h);
+        let verts = vertex::transform(&mesh.positions, &cam.view(), &cam.projection_matrix(w as f64 / h as f64), &planes, w, h);
         let lights = Lights::default();
         let materials = [Material::default()];
         let ctx = ShadeContext { materials: &materials, lights: &lights, model: SpecularModel::Blinn, viewer: Viewer::Infinite(Vec3::Z), two_sided: false };
-        let asm = Assembly { mesh, verts: &verts, ctx: &ctx, mode: ShadingMode::Flat, planes, settings: &settings, overridden: true, first_id: 0 };
+        let posed = pose(mesh, &Transform::IDENTITY).unwrap();
+        let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: ShadingMode::Flat, planes, settings: &settings, overridden: true, first_id: 0 };
         let mut work = ChunkWork { tris: Vec::new(), bins: vec![Vec::new(); (h as usize).div_ceil(BAND_ROWS)], drawn: [0; 3], bounds: Vec::new() };
         for f in 0..mesh.indices.len() {
             asm.triangle(f, &mut work);

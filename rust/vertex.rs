@@ -2,7 +2,6 @@
 //! and for Gouraud, lit once (front and, for two-sided lighting, back).
 
 use crate::clip::ClipPlanes;
-use crate::mesh::Mesh;
 use crate::raster::setup::{to_window, WindowVertex};
 use crate::shade::ShadeContext;
 use glam::{DMat4, DVec4, Vec3};
@@ -20,21 +19,18 @@ pub struct Vertices {
     pub colour_material: Vec<u32>,
 }
 
-/// Below this many vertices the stage runs on the calling thread.
-const PARALLEL_MIN: usize = 4096;
+/// Below this many vertices the stage (and posing, transform.rs) runs on the calling thread.
+pub const PARALLEL_MIN: usize = 4096;
 
-pub fn transform(mesh: &Mesh, view: &DMat4, proj: &DMat4, planes: &ClipPlanes, width: u32, height: u32) -> Vertices {
+/// Transform world `positions` to clip and window space.
+pub fn transform(positions: &[Vec3], view: &DMat4, proj: &DMat4, planes: &ClipPlanes, width: u32, height: u32) -> Vertices {
     let map = |p: &Vec3| {
         let v = *view * p.as_dvec3().extend(1.0);
         let c = *proj * v;
         let w = planes.inside(c).then(|| to_window(c, width as f64, height as f64));
         (c, w, -v.z)
     };
-    let out: Vec<_> = if mesh.positions.len() >= PARALLEL_MIN {
-        mesh.positions.par_iter().map(map).collect()
-    } else {
-        mesh.positions.iter().map(map).collect()
-    };
+    let out: Vec<_> = if positions.len() >= PARALLEL_MIN { positions.par_iter().map(map).collect() } else { positions.iter().map(map).collect() };
     let mut vs = Vertices {
         clip: Vec::with_capacity(out.len()),
         window: Vec::with_capacity(out.len()),
@@ -53,9 +49,10 @@ pub fn transform(mesh: &Mesh, view: &DMat4, proj: &DMat4, planes: &ClipPlanes, w
 /// Gouraud's per-vertex lighting. A vertex is lit with the material of the
 /// first triangle that uses it; triangles of another material (and corners
 /// whose normal falls back to the face normal) are lit per corner at setup.
-pub fn light_vertices(vs: &mut Vertices, mesh: &Mesh, ctx: &ShadeContext, material_of: impl Fn(usize) -> u32) {
-    let mut material = vec![u32::MAX; mesh.positions.len()];
-    for (f, t) in mesh.indices.iter().enumerate() {
+/// `positions` and `normals` are the posed mesh's (world space).
+pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], indices: &[[u32; 3]], ctx: &ShadeContext, material_of: impl Fn(usize) -> u32) {
+    let mut material = vec![u32::MAX; positions.len()];
+    for (f, t) in indices.iter().enumerate() {
         for &v in t {
             if material[v as usize] == u32::MAX {
                 material[v as usize] = material_of(f);
@@ -63,7 +60,7 @@ pub fn light_vertices(vs: &mut Vertices, mesh: &Mesh, ctx: &ShadeContext, materi
         }
     }
     let light = |i: usize| {
-        let (m, p, n) = (material[i], mesh.positions[i], mesh.normals[i]);
+        let (m, p, n) = (material[i], positions[i], normals[i]);
         if m == u32::MAX || n == Vec3::ZERO {
             return (Vec3::ZERO, Vec3::ZERO);
         }
@@ -71,7 +68,7 @@ pub fn light_vertices(vs: &mut Vertices, mesh: &Mesh, ctx: &ShadeContext, materi
         let back = if ctx.two_sided { ctx.light(m, p, -n) } else { front };
         (front, back)
     };
-    let n = mesh.positions.len();
+    let n = positions.len();
     vs.colours = if n >= PARALLEL_MIN { (0..n).into_par_iter().map(light).collect() } else { (0..n).map(light).collect() };
     vs.colour_material = material;
 }

@@ -535,18 +535,33 @@ class Triangles:
     clip: np.ndarray  # (F, 3, 4)
 
 
+def posed(mesh, model):
+    """The mesh's positions (float32) and vertex normals in world space under
+    the instance transform ``model`` (transform.rs): positions through the
+    matrix, normals through its inverse transpose, a mirror's winding reversed."""
+    positions = np.asarray(mesh.positions, dtype=np.float32).astype(np.float64)
+    indices = np.asarray(mesh.indices, dtype=np.int64).reshape(-1, 3)
+    if mesh.normals is not None:
+        normals = np.asarray(mesh.normals, dtype=np.float64)[indices]
+    else:
+        normals = vertex_normals(positions.astype(np.float32), indices, mesh.crease_angle)
+    linear = model[:3, :3]
+    positions = (positions @ linear.T + model[:3, 3]).astype(np.float32)
+    n = normals @ np.linalg.inv(linear)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = np.where((length(normals) > 0)[..., None], n / length(n)[..., None], 0.0).astype(np.float32).astype(np.float64)
+    if np.linalg.det(linear) < 0:
+        indices, n = indices[:, [0, 2, 1]], n[:, [0, 2, 1]]
+    return positions, indices, n
+
+
 def gather_triangles(scene, view, proj):
     """Every mesh's drawable triangles (non-zero area) with their normals and materials."""
     parts, table = [], []
-    for mesh, override in scene.meshes:
-        positions = np.asarray(mesh.positions, dtype=np.float32)
-        indices = np.asarray(mesh.indices, dtype=np.int64).reshape(-1, 3)
+    for (mesh, override), model in zip(scene.meshes, scene.transforms):
+        positions, indices, n = posed(mesh, np.asarray(model, dtype=np.float64))
         p = positions.astype(np.float64)[indices]
         face, ok = face_normals(p[:, 0], p[:, 1], p[:, 2])
-        if mesh.normals is not None:
-            n = np.asarray(mesh.normals, dtype=np.float64)[indices]
-        else:
-            n = vertex_normals(positions, indices, mesh.crease_angle)
         n = np.where((length(n) > 0)[..., None], n, face[:, None, :])
         if override is not None:
             mats, ids = [override], np.zeros(len(indices), dtype=np.int64)
@@ -621,7 +636,9 @@ def render(
     eye, target, up = (np.array(v, dtype=np.float64) for v in (camera.eye, camera.target, camera.up))
     aspect = width / height
     view = look_at(eye, target, up)
-    if camera.is_orthographic:
+    if camera.fov is None and camera.height is None:  # a camera from matrices: its own projection
+        proj = np.asarray(camera.projection_matrix(aspect), dtype=np.float64)
+    elif camera.is_orthographic:
         proj = orthographic(camera.height, aspect, camera.near, camera.far)
     else:
         proj = perspective(camera.fov, aspect, camera.near, camera.far)

@@ -21,6 +21,10 @@ pub struct Band<'a> {
     pub depth: Option<&'a mut [f32]>,
     /// The id of the triangle drawn at each pixel, -1 where none.
     pub ids: Option<&'a mut [i64]>,
+    /// The perspective-correct weights `b` of the triangle drawn at each pixel, -1 where none.
+    pub bary: Option<&'a mut [f32]>,
+    /// The clamped colour before quantisation (for the sRGB and 16-bit encodings).
+    pub colour: Option<&'a mut [f32]>,
 }
 
 impl Band<'_> {
@@ -46,6 +50,12 @@ impl Band<'_> {
         }
         if let Some(ids) = self.ids.as_deref_mut() {
             ids.fill(-1);
+        }
+        if let Some(b) = self.bary.as_deref_mut() {
+            b.fill(-1.0);
+        }
+        if let Some(c) = self.colour.as_deref_mut() {
+            fill(c, background.clamp(Vec3::ZERO, Vec3::ONE).to_array(), self.width);
         }
     }
 }
@@ -126,6 +136,12 @@ pub fn scan_triangle<T: Shaded, S: PixelShader<T>>(tri: &T, shader: &S, band: &m
             }
             if let Some(ids) = band.ids.as_deref_mut() {
                 ids[i] = tri.id();
+            }
+            if let Some(out) = band.bary.as_deref_mut() {
+                out[3 * i..3 * i + 3].copy_from_slice(&b);
+            }
+            if let Some(c) = band.colour.as_deref_mut() {
+                c[3 * i..3 * i + 3].copy_from_slice(&clamped.to_array());
             }
         }
     }
