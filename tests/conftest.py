@@ -58,15 +58,18 @@ def _paeth(a: int, b: int, c: int) -> int:
 
 
 def read_png(path) -> np.ndarray:
-    """Decode an 8-bit RGB or RGBA, non-interlaced PNG into (H, W, C) uint8.
+    """Decode an 8- or 16-bit grey, grey-alpha, RGB or RGBA non-interlaced PNG
+    into (H, W, C) uint8 or uint16.
 
     A small reader for test images (the per-byte filters are Python loops,
     so keep the images small)."""
     chunks = list(_chunks(Path(path).read_bytes()))
     assert chunks[0][0] == b"IHDR" and chunks[-1][0] == b"IEND"
     width, height, bit_depth, colour_type, _, _, interlace = struct.unpack(">IIBBBBB", chunks[0][1])
-    assert bit_depth == 8 and colour_type in (2, 6) and interlace == 0, (bit_depth, colour_type, interlace)
-    channels = 3 if colour_type == 2 else 4
+    assert bit_depth in (8, 16) and colour_type in (0, 2, 4, 6) and interlace == 0, (bit_depth, colour_type, interlace)
+    samples = {0: 1, 2: 3, 4: 2, 6: 4}[colour_type]
+    # The filters work on bytes, with a 'pixel' of every byte of one pixel's samples.
+    channels = samples * bit_depth // 8
     raw = zlib.decompress(b"".join(p for k, p in chunks if k == b"IDAT"))
     stride = width * channels
     assert len(raw) == height * (stride + 1), "IDAT holds the wrong number of bytes"
@@ -93,6 +96,8 @@ def read_png(path) -> np.ndarray:
             raise AssertionError(f"unknown PNG filter type {ftype} in row {y}")
         out[y] = cur
         prev = cur
+    if bit_depth == 16:
+        return out.view(">u2").astype(np.uint16).reshape(height, width, samples)
     return out.reshape(height, width, channels)
 
 

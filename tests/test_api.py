@@ -907,9 +907,17 @@ def test_write_png(tmp_path, png):
     view = np.ascontiguousarray(rgb[:, ::-1])  # any C-ordered uint8 array
     raster.write_png(tmp_path / "b.png", view)
     np.testing.assert_array_equal(png.read(tmp_path / "b.png"), view)
-    with pytest.raises(ValueError):
-        raster.write_png(tmp_path / "c.png", np.zeros((4, 4, 4), dtype=np.uint8))
+    with pytest.raises(ValueError, match="C = 1 to 4"):
+        raster.write_png(tmp_path / "c.png", np.zeros((4, 4, 5), dtype=np.uint8))
+    with pytest.raises(TypeError, match="uint8 or uint16"):
+        raster.write_png(tmp_path / "c.png", np.zeros((4, 4, 3), dtype=np.float32))
     assert not (tmp_path / "c.png").exists()
+    # Grey, grey and alpha, RGBA; 8 and 16 bits.
+    for shape in ((5, 7), (5, 7, 2), (5, 7, 4)):
+        for dtype, top in ((np.uint8, 255), (np.uint16, 65535)):
+            image = (np.arange(np.prod(shape)).reshape(shape) * 977 % (top + 1)).astype(dtype)
+            raster.write_png(tmp_path / "d.png", image)
+            np.testing.assert_array_equal(png.read(tmp_path / "d.png").reshape(shape), image)
 
 
 def test_save_into_a_missing_folder_raises_and_leaves_nothing(tmp_path):

@@ -26,6 +26,7 @@ from ._raster import (
     SpotLight,
     write_png,
 )
+from . import transform
 from .scene import Scene
 
 
@@ -42,5 +43,6 @@ __all__ = [
     "PointLight",
     "Scene",
     "SpotLight",
+    "transform",
     "write_png",
 ]
