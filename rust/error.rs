@@ -10,6 +10,8 @@ pub enum Error {
     NotFound(PathBuf),
     /// A malformed OBJ (or a mesh with nothing to draw), with the file it came from.
     Obj { path: PathBuf, message: String },
+    /// A malformed PLY or STL file (or one with nothing to draw, or of an unknown format).
+    MeshFile { path: PathBuf, message: String },
     /// Reading or writing a file failed.
     Io { path: PathBuf, message: String },
     /// An argument or array is out of its valid range.
@@ -23,7 +25,7 @@ impl fmt::Display for Error {
         match self {
             Error::NotFound(p) => write!(f, "{}: no such file", p.display()),
             Error::Obj { path, message } => write!(f, "{}: {message}", path.display()),
-            Error::Io { path, message } => write!(f, "{}: {message}", path.display()),
+            Error::Io { path, message } | Error::MeshFile { path, message } => write!(f, "{}: {message}", path.display()),
             Error::Invalid(m) => f.write_str(m),
             Error::Cancelled => f.write_str("render cancelled"),
         }

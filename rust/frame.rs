@@ -1,4 +1,5 @@
-//! The rendered frame, and its output as PNG. Files are written atomically:
+//! The rendered frame, and its output as PNG (and animated GIF, for
+//! turntables). Files are written atomically:
 //! into a temporary file beside the target, then renamed over it, so a
 //! failed or interrupted write never leaves a partial PNG.
 
@@ -103,7 +104,30 @@ pub fn encode_png(width: u32, height: u32, pixels: &[u8], layout: Layout) -> Res
 
 /// Write an image as PNG, atomically.
 pub fn write_png(path: &Path, width: u32, height: u32, pixels: &[u8], layout: Layout) -> Result<()> {
-    let png = encode_png(width, height, pixels, layout)?;
+    write_atomically(path, &encode_png(width, height, pixels, layout)?)
+}
+
+/// 8-bit RGB frames as a looping animated GIF, `delay_ms` per frame (each
+/// frame quantised to its own 256-colour palette by the gif codec).
+pub fn encode_gif(width: u32, height: u32, frames: &[Vec<u8>], delay_ms: u32) -> Result<Vec<u8>> {
+    use image::codecs::gif::{GifEncoder, Repeat};
+    use image::{Delay, RgbImage, DynamicImage};
+    let bad = |e: &dyn std::fmt::Display| Error::Invalid(format!("cannot encode a {width}x{height} GIF: {e}"));
+    let mut gif = Vec::new();
+    {
+        let mut encoder = GifEncoder::new_with_speed(&mut gif, 10);
+        encoder.set_repeat(Repeat::Infinite).map_err(|e| bad(&e))?;
+        for rgb in frames {
+            let image = RgbImage::from_raw(width, height, rgb.clone()).ok_or_else(|| bad(&format!("a frame of {} bytes", rgb.len())))?;
+            let frame = image::Frame::from_parts(DynamicImage::ImageRgb8(image).into_rgba8(), 0, 0, Delay::from_numer_denom_ms(delay_ms, 1));
+            encoder.encode_frame(frame).map_err(|e| bad(&e))?;
+        }
+    }
+    Ok(gif)
+}
+
+/// Write `bytes` into a temporary file beside `path`, then rename it over `path`.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     let io = |e: &dyn std::fmt::Display| Error::Io { path: path.to_path_buf(), message: e.to_string() };
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
@@ -116,7 +140,7 @@ pub fn write_png(path: &Path, width: u32, height: u32, pixels: &[u8], layout: La
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
     let written = (|| -> std::io::Result<()> {
         let mut out = File::create(&tmp)?;
-        out.write_all(&png)?;
+        out.write_all(bytes)?;
         out.sync_all()?;
         std::fs::rename(&tmp, path)
     })();

@@ -10,15 +10,18 @@ pub mod error;
 pub mod frame;
 pub mod light;
 pub mod lighting;
+pub mod load;
 pub mod mesh;
 pub mod normals;
 pub mod outputs;
+pub mod ply;
 pub mod obj;
 pub mod polygon;
 pub mod raster;
 pub mod render;
 pub mod shade;
 pub mod shapes;
+pub mod stl;
 pub mod transform;
 pub mod vertex;
 

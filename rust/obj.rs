@@ -36,10 +36,7 @@ fn obj_error(path: &Path, message: impl Into<String>) -> Error {
 /// Read a text file as OBJ/MTL text: UTF-8 (a byte-order mark is dropped),
 /// CRLF and CR-only line endings made LF.
 fn read_text(path: &Path) -> Result<String> {
-    let bytes = std::fs::read(path).map_err(|e| match e.kind() {
-        std::io::ErrorKind::NotFound => Error::NotFound(path.to_path_buf()),
-        _ => Error::Io { path: path.to_path_buf(), message: e.to_string() },
-    })?;
+    let bytes = crate::load::read_file(path)?;
     let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(&bytes);
     let line_of = |at: usize| 1 + bytes[..at].iter().filter(|&&b| b == b'\n').count();
     let text = std::str::from_utf8(bytes)

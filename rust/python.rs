@@ -4,11 +4,12 @@
 
 use crate::camera::{Camera, Projection, DEFAULT_VIEW_DIRECTION};
 use crate::error::Error;
-use crate::frame::{encode_png, write_png, Layout};
+use crate::frame::{encode_gif, encode_png, write_atomically, write_png, Layout};
 use crate::light::{Attenuation, Light, LightColours, LightKind, Material};
 use crate::lighting::SpecularModel;
 use crate::mesh::Mesh;
-use crate::obj::{load_obj, ObjOptions};
+use crate::load::load_mesh;
+use crate::obj::{load_obj, Loaded, ObjOptions};
 use crate::render::{render, RenderSettings, Scene, SceneItem};
 use crate::shade::ShadingMode;
 use crate::shapes;
@@ -33,6 +34,7 @@ fn to_py(e: Error) -> PyErr {
         Error::NotFound(_) => PyFileNotFoundError::new_err(msg),
         Error::Obj { .. } => ObjError::new_err(msg),
         Error::Io { .. } => PyOSError::new_err(msg),
+        Error::MeshFile { .. } => PyValueError::new_err(msg),
         Error::Invalid(_) => PyValueError::new_err(msg),
         Error::Cancelled => PyRuntimeError::new_err(msg),
     }
@@ -392,12 +394,17 @@ impl PyMesh {
     #[pyo3(signature = (path, crease_angle=None, allow_outside_paths=false))]
     fn from_obj(py: Python<'_>, path: PathBuf, crease_angle: Option<f32>, allow_outside_paths: bool) -> PyResult<Self> {
         let options = ObjOptions { crease_angle, allow_outside_paths };
-        let loaded = py.allow_threads(|| load_obj(&path, &options)).map_err(to_py)?;
-        let category = py.get_type::<PyUserWarning>();
-        for w in &loaded.warnings {
-            PyErr::warn(py, &category, &std::ffi::CString::new(w.as_str()).unwrap_or_default(), 1)?;
-        }
-        Ok(PyMesh(Arc::new(loaded.mesh)))
+        warn_loaded(py, py.allow_threads(|| load_obj(&path, &options)).map_err(to_py)?)
+    }
+
+    /// Load an OBJ, PLY or STL file, by its extension (OBJ as `from_obj`;
+    /// PLY's and STL's vertex normals are the file's where every vertex has
+    /// one, else averaged, split at `crease_angle` if given).
+    #[staticmethod]
+    #[pyo3(signature = (path, crease_angle=None, allow_outside_paths=false))]
+    fn from_file(py: Python<'_>, path: PathBuf, crease_angle: Option<f32>, allow_outside_paths: bool) -> PyResult<Self> {
+        let options = ObjOptions { crease_angle, allow_outside_paths };
+        warn_loaded(py, py.allow_threads(|| load_mesh(&path, &options)).map_err(to_py)?)
     }
 
     /// A mesh from any object with `vertices` (N, 3) and `faces` (M, 3)
@@ -490,6 +497,15 @@ impl PyMesh {
     fn __repr__(&self) -> String {
         format!("Mesh(num_vertices={}, num_triangles={}, materials={})", self.0.positions.len(), self.0.indices.len(), self.0.materials.len())
     }
+}
+
+/// A loaded file's mesh, its warnings (a broken MTL) raised as UserWarnings.
+fn warn_loaded(py: Python<'_>, loaded: Loaded) -> PyResult<PyMesh> {
+    let category = py.get_type::<PyUserWarning>();
+    for w in &loaded.warnings {
+        PyErr::warn(py, &category, &std::ffi::CString::new(w.as_str()).unwrap_or_default(), 1)?;
+    }
+    Ok(PyMesh(Arc::new(loaded.mesh)))
 }
 
 // ---------------------------------------------------------------- Camera
@@ -730,6 +746,11 @@ impl PyScene {
     #[getter]
     fn lights(&self, py: Python<'_>) -> Vec<PyObject> {
         self.lights.iter().map(|l| l.clone_ref(py)).collect()
+    }
+    /// (centre, radius) of a sphere around every placed mesh (None for an empty scene).
+    #[pyo3(name = "bounding_sphere")]
+    fn py_bounding_sphere(&self) -> Option<((f32, f32, f32), f32)> {
+        self.bounding_sphere().map(|(c, r)| (v3(c), r))
     }
     #[getter]
     fn ambient(&self) -> (f32, f32, f32) {
@@ -1006,6 +1027,24 @@ fn py_write_png(py: Python<'_>, path: PathBuf, image: &Bound<'_, PyAny>) -> PyRe
     save_png(py, path, image)
 }
 
+/// Write (H, W, 3) uint8 frames as a looping animated GIF, `delay_ms` per frame, atomically.
+#[pyfunction]
+#[pyo3(signature = (path, frames, delay_ms=40))]
+fn write_gif(py: Python<'_>, path: PathBuf, frames: Vec<Bound<'_, PyAny>>, delay_ms: u32) -> PyResult<()> {
+    let mut size = None;
+    let mut data = Vec::with_capacity(frames.len());
+    for f in &frames {
+        let (w, h, layout, bytes) = png_pixels(f)?;
+        if layout != Layout::RGB8 || size.is_some_and(|s| s != (w, h)) {
+            return Err(invalid("GIF frames must be (H, W, 3) uint8 arrays, all of one size".into()));
+        }
+        size = Some((w, h));
+        data.push(bytes);
+    }
+    let (w, h) = size.ok_or_else(|| invalid("a GIF needs at least one frame".into()))?;
+    py.allow_threads(|| encode_gif(w, h, &data, delay_ms).and_then(|gif| write_atomically(&path, &gif))).map_err(to_py)
+}
+
 #[pymodule]
 fn _raster(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyMaterial>()?;
@@ -1018,6 +1057,7 @@ fn _raster(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyScene>()?;
     m.add_class::<PyFrame>()?;
     m.add_function(wrap_pyfunction!(py_write_png, m)?)?;
+    m.add_function(wrap_pyfunction!(write_gif, m)?)?;
     m.add("ObjError", m.py().get_type::<ObjError>())?;
     Ok(())
 }

@@ -370,3 +370,191 @@ def test_cornell_box_colours_via_cli(models_dir, tmp_path, png):
     right = rgb[24:40, -7:-2].reshape(-1, 3).mean(axis=0)
     assert left[0] > 1.5 * left[1], left  # the red wall
     assert right[1] > 1.5 * right[0], right  # the green wall
+
+
+# ---------------------------------------------------------------- PLY and STL
+
+
+def ply_text(mesh: raster.Mesh) -> str:
+    head = f"ply\nformat ascii 1.0\nelement vertex {mesh.num_vertices}\nproperty float x\nproperty float y\nproperty float z\n"
+    head += f"element face {mesh.num_triangles}\nproperty list uchar int vertex_indices\nend_header\n"
+    rows = [f"{x!r} {y!r} {z!r}" for x, y, z in mesh.positions.tolist()] + [f"3 {a} {b} {c}" for a, b, c in mesh.indices.tolist()]
+    return head + "\n".join(rows) + "\n"
+
+
+def stl_bytes(mesh: raster.Mesh) -> bytes:
+    """Binary STL: an 80-byte header, the count, then per triangle a normal, three vertices and 2 spare bytes."""
+    tris = mesh.positions[mesh.indices]
+    records = np.zeros(len(tris), dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
+    records["v"] = tris
+    return b"\0" * 80 + np.uint32(len(tris)).tobytes() + records.tobytes()
+
+
+def test_ply_and_stl_render_like_the_obj(tmp_path, model, render_image):
+    """The same positions and triangles from each format make the same mesh,
+    normals averaged alike: the same image, exactly."""
+    mesh = raster.Mesh.from_obj(model)
+    (tmp_path / "m.ply").write_text(ply_text(mesh))
+    (tmp_path / "m.stl").write_bytes(stl_bytes(mesh))
+    obj = render_image(model)
+    np.testing.assert_array_equal(render_image(tmp_path / "m.ply"), obj)
+    np.testing.assert_array_equal(render_image(tmp_path / "m.stl"), obj)
+    assert raster.Mesh.from_file(tmp_path / "m.ply").num_triangles == mesh.num_triangles
+    with pytest.raises(ValueError, match="unknown mesh format"):
+        raster.Mesh.from_file(tmp_path / "m.glb")
+
+
+@pytest.mark.parametrize(
+    "name, data, needle",
+    [
+        ("bad.ply", b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n1\n", "vertex 0"),
+        ("junk.ply", b"not a ply file at all\n", "malformed PLY"),
+        ("range.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+         b"element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n", "face 0"),
+        ("short.stl", b"\0" * 80 + np.uint32(5).tobytes() + b"\0" * 10, "STL"),
+        ("nan.stl", b"\0" * 84, "no triangles"),
+    ],
+)
+def test_bad_ply_and_stl_files(tmp_path, name, data, needle):
+    (tmp_path / name).write_bytes(data)
+    r = run("render", tmp_path / name, "-o", tmp_path / "out.png")
+    check_one_line_error(r, needle, tmp_path, {name})
+    assert name in r.stderr
+
+
+# ---------------------------------------------------------------- output flags
+
+
+def test_rgba_16_bit_srgb_and_the_extra_outputs(tmp_path, model, png):
+    out = tmp_path / "o.png"
+    flags = ["--size", "40x30", "--rgba", "--bit-depth", "16", "--depth", tmp_path / "d.png", "--normals", tmp_path / "n.png", "--ids", tmp_path / "i.npz"]
+    assert main(["render", str(model), "-o", str(out), *map(str, flags)]) == 0
+    image = png.read(out)
+    assert image.dtype == np.uint16 and image.shape == (30, 40, 4)
+    drawn = image[..., 3] == 65535
+    assert 0.1 < drawn.mean() < 0.9 and np.all(image[..., 3][~drawn] == 0)
+    ids = np.load(tmp_path / "i.npz")
+    assert set(ids) == {"pix_to_face", "bary_coords", "zbuf"}
+    np.testing.assert_array_equal(ids["pix_to_face"] >= 0, drawn)
+    assert np.all(ids["zbuf"][~drawn] == -1) and np.all(ids["zbuf"][drawn] > 0)
+    depth = png.read(tmp_path / "d.png")[..., 0]
+    assert depth.dtype == np.uint16 and depth[drawn].min() == 1 and depth[drawn].max() == 65535 and np.all(depth[~drawn] == 0)
+    normals = png.read(tmp_path / "n.png")
+    assert normals.dtype == np.uint16 and np.all(normals[~drawn] == 0)  # 16-bit like the colour
+    # .npy forms: the arrays themselves.
+    assert main(["render", str(model), "-o", str(out), "--size", "40x30", "--depth", str(tmp_path / "d.npy"), "--normals", str(tmp_path / "n.npy"), "--ids", str(tmp_path / "i.npy")]) == 0
+    d, n, i = (np.load(tmp_path / f) for f in ("d.npy", "n.npy", "i.npy"))
+    assert d.dtype == np.float32 and np.array_equal(np.isfinite(d), drawn) and i.dtype == np.int64
+    np.testing.assert_allclose(np.linalg.norm(n[drawn], axis=2 if n[drawn].ndim > 2 else 1), 1.0, atol=1e-5)
+    # Decoding the depth PNG gives the .npy's depths back to 1/65534 of the covered range.
+    lo, hi = d[drawn].min(), d[drawn].max()
+    np.testing.assert_allclose(lo + (depth[drawn] - 1) / 65534 * (hi - lo), d[drawn], atol=(hi - lo) / 65534)
+    # --srgb brightens the mid-tones.
+    plain, srgb = tmp_path / "p.png", tmp_path / "s.png"
+    assert main(["render", str(model), "-o", str(plain), "--size", "40x30"]) == 0
+    assert main(["render", str(model), "-o", str(srgb), "--size", "40x30", "--srgb"]) == 0
+    assert png.read(srgb)[drawn].mean() > png.read(plain)[drawn].mean() + 10
+
+
+def test_bad_output_suffix_writes_nothing(tmp_path, model):
+    r = run("render", model, "-o", tmp_path / "out.png", "--ids", tmp_path / "ids.png")
+    check_one_line_error(r, "--ids", tmp_path, {"model.obj"})
+
+
+# ---------------------------------------------------------------- batches
+
+
+@pytest.fixture
+def batch_inputs(tmp_path) -> list[Path]:
+    """Four small procedural meshes in three formats, and one broken file."""
+    folder = tmp_path / "in"
+    folder.mkdir()
+    sphere, torus, cube = raster.Mesh.uv_sphere(1.0, 16, 8), raster.Mesh.torus(1.0, 0.3, 24, 12), raster.Mesh.cube(1.0)
+    (folder / "sphere.obj").write_text(obj_text(sphere))
+    (folder / "torus.ply").write_text(ply_text(torus))
+    (folder / "cube.stl").write_bytes(stl_bytes(cube))
+    (folder / "broken.obj").write_text(TRI + "f 1 2 9\n")
+    (folder / "plane.obj").write_text(obj_text(raster.Mesh.plane(1.0, 2)))
+    return sorted(folder.iterdir())
+
+
+def test_batch_renders_each_file_and_goes_on_past_a_bad_one(tmp_path, batch_inputs, png):
+    out = tmp_path / "thumbs"
+    r = run("render", *batch_inputs, "-o", out, "--size", "32x24")
+    assert r.returncode == 1, r.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["cube.png", "plane.png", "sphere.png", "torus.png"]
+    for p in out.iterdir():
+        assert png.size(p) == (32, 24) and covered(png.read(p)).any()
+    lines = r.stderr.splitlines()
+    assert lines == [lines[0], "raster: 1 of 5 files failed"], r.stderr  # no progress bar: stderr is not a terminal
+    assert lines[0].startswith("raster: error: ") and "broken.obj" in lines[0] and "line 4" in lines[0]
+    assert "Traceback" not in r.stderr
+    # The same thumbnails as single renders (one thread each in a batch: the image does not depend on it).
+    assert main(["render", str(batch_inputs[-1]), "-o", str(tmp_path / "one.png"), "--size", "32x24"]) == 0
+    assert (tmp_path / "one.png").read_bytes() == (out / "torus.png").read_bytes()
+
+
+def test_batch_of_good_files_exits_zero_quietly(tmp_path, batch_inputs):
+    good = [p for p in batch_inputs if p.name != "broken.obj"]
+    r = run("render", *good, "-o", tmp_path / "out", "--size", "16", "--quiet")
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+    assert len(list((tmp_path / "out").iterdir())) == 4
+
+
+def test_progress_bar_on_a_terminal(tmp_path, batch_inputs, monkeypatch, capsys):
+    good = [str(p) for p in batch_inputs if p.name != "broken.obj"]
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert main(["render", *good, "-o", str(tmp_path / "out"), "--size", "16"]) == 0
+    err = capsys.readouterr().err
+    assert "\r[" in err and "4/4" in err and err.endswith("\n")
+    assert main(["render", *good, "-o", str(tmp_path / "out2"), "--size", "16", "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_batch_into_an_unwritable_folder(tmp_path, batch_inputs):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    before = {p.name for p in tmp_path.iterdir()}
+    r = run("render", *batch_inputs[:2], "-o", blocker, "--size", "16")
+    check_one_line_error(r, "not a folder", tmp_path, before)
+    r = run("render", *batch_inputs[:2], "-o", blocker / "sub", "--size", "16")
+    check_one_line_error(r, "a_file", tmp_path, before)
+
+
+def test_batch_refuses_two_inputs_with_one_name(tmp_path, batch_inputs):
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "sphere.obj").write_text(TRI + "f 1 2 3\n")
+    r = run("render", batch_inputs[3], other / "sphere.obj", "-o", tmp_path / "out")
+    check_one_line_error(r, "sphere.png", tmp_path, {"in", "other"})
+
+
+# ---------------------------------------------------------------- turntables
+
+
+def test_turntable_png_frames(tmp_path, model, png):
+    out = tmp_path / "spin.png"
+    assert main(["render", str(model), "-o", str(out), "--size", "32x24", "--turntable", "4"]) == 0
+    frames = [png.read(tmp_path / f"spin_{k:03d}.png") for k in range(4)]
+    assert not (tmp_path / "spin.png").exists() and not (tmp_path / "spin_004.png").exists()
+    assert len({f.tobytes() for f in frames}) == 4  # each view differs
+    # Frame 0 is the plain render's view; frame 2 looks from the other side.
+    assert main(["render", str(model), "-o", str(tmp_path / "still.png"), "--size", "32x24"]) == 0
+    np.testing.assert_array_equal(frames[0], png.read(tmp_path / "still.png"))
+
+
+def test_turntable_gif(tmp_path, model):
+    out = tmp_path / "spin.gif"
+    assert main(["render", str(model), "-o", str(out), "--size", "32x24", "--turntable", "3"]) == 0
+    data = out.read_bytes()
+    assert data[:6] == b"GIF89a" and b"NETSCAPE2.0" in data  # a looping animation
+    try:
+        from PIL import Image
+    except ImportError:
+        return
+    with Image.open(out) as gif:
+        assert gif.n_frames == 3 and gif.size == (32, 24)
+    r = run("render", model, "-o", tmp_path / "x.gif", "--turntable", "3", "--rgba")
+    check_one_line_error(r, "GIF", tmp_path, {"model.obj", "spin.gif"})
+    r = run("render", model, "-o", tmp_path / "x.png", "--turntable", "0")
+    check_one_line_error(r, "--turntable", tmp_path, {"model.obj", "spin.gif"})

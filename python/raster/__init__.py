@@ -24,6 +24,7 @@ from ._raster import (
     ObjError,
     PointLight,
     SpotLight,
+    write_gif,
     write_png,
 )
 from . import transform
@@ -44,5 +45,6 @@ __all__ = [
     "Scene",
     "SpotLight",
     "transform",
+    "write_gif",
     "write_png",
 ]

@@ -1,26 +1,34 @@
-"""The ``raster`` command line: OBJ to PNG, and the built-in demo.
+"""The ``raster`` command line: OBJ, PLY, STL or scene files to PNG, and the built-in demo.
 
     raster render model.obj -o model.png      # or just: raster model.obj -o model.png
+    raster scene.toml -o scene.png            # a scene file (raster.scenefile)
+    raster a.obj b.ply dir/*.stl -o thumbs/   # a batch: one PNG per input in a folder
+    raster model.obj -o spin.gif --turntable 36
     raster demo -o demo.png
     raster bench -o DIR                       # speed against accuracy (raster.bench)
 
 Bad input is one line on stderr naming the problem and exit status 2, and
-no output file is written. Warnings (a broken MTL) are one line each.
+no output file is written. Warnings (a broken MTL) are one line each. A
+batch goes on past a bad file, lists the failures at the end and exits with
+status 1 if any failed.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import warnings
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, NoReturn, Optional, Sequence
 
-import numpy as np
-
-from . import Camera, DirectionalLight, Light, Material, Mesh, ObjError, PointLight, Scene, SpotLight, write_png
+from . import Camera, DirectionalLight, Frame, Light, Material, Mesh, ObjError, PointLight, Scene, SpotLight, write_gif, write_png
+from . import files, scenefile
 from .demo import render_demo
+from .framing import camera_for, key_light, orbit
 
 SUBCOMMANDS = ("render", "demo", "bench")
 
@@ -39,7 +47,20 @@ examples:
   raster bunny.obj -o bunny.png --shading gouraud --size 800x600
   raster teapot.obj -o t.png --light point:200,300,300 --light directional:0,-1,0:0.2,0.2,0.3
   raster model.obj -o m.png --ortho --eye 0,0,10 --color 0.8,0.3,0.2 --shininess 100
+  raster scene.toml -o scene.png --srgb
+  raster model.ply -o m.png --rgba --bit-depth 16 --depth m_depth.png --normals m_normals.npy --ids m_ids.npz
+  raster a.obj b.stl models/*.ply -o thumbs/ --size 256
+  raster model.obj -o spin.gif --turntable 36
 """
+
+OUTPUTS = """\
+outputs:
+  PNG colour: 8-bit RGB; --rgba adds alpha from coverage; --bit-depth 16; --srgb encodes with the sRGB curve.
+  --depth F.png: 16-bit grey, 0 empty, nearest covered pixel 1 to farthest 65535 (F.npy: float32, inf empty).
+  --normals F.png: world-space (n + 1) / 2 as RGB, black empty (F.npy: float32 (H, W, 3), 0 empty).
+  --ids F.npy: int64 triangle ids, -1 empty; F.npz: PyTorch3D's pix_to_face, bary_coords, zbuf.
+  Several inputs (or -o naming a folder): one PNG per input, named for it, into that folder.
+  --turntable N: N frames orbiting the model, OUT_000.png ... or one looping animated GIF for OUT.gif."""
 
 
 class UsageError(Exception):
@@ -114,21 +135,9 @@ def parse_light(text: str) -> Light:
     raise UsageError(f"--light {text!r} does not follow the light syntax (see raster render --help)")
 
 
-def key_light(camera: Camera) -> DirectionalLight:
-    """The default light: from above, to the left of and behind the camera."""
-    eye, target, up = (np.array(v, dtype=float) for v in (camera.eye, camera.target, camera.up))
-    back = eye - target
-    back /= np.linalg.norm(back)
-    right = np.cross(up, back)
-    right /= np.linalg.norm(right)
-    true_up = np.cross(back, right)
-    towards_light = back + 0.9 * true_up - 0.6 * right
-    return DirectionalLight(tuple(-towards_light), diffuse=0.85, specular=1.0)
-
-
 def add_render_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("input", type=Path, help="an OBJ file (its MTL is read too)")
-    p.add_argument("-o", "--output", type=Path, required=True, help="the PNG file to write")
+    p.add_argument("inputs", type=Path, nargs="+", metavar="input", help="OBJ (with its MTL), PLY or STL files, or a TOML scene file")
+    p.add_argument("-o", "--output", type=Path, required=True, help="the PNG (or, with --turntable, GIF) file to write; a folder for several inputs")
     p.add_argument("--shading", choices=("flat", "gouraud", "phong", "auto"), default="phong", help="shading mode; auto picks the cheapest per triangle within --tolerance (default: phong)")
     p.add_argument("--tolerance", type=float, default=1.0, help="auto shading's error tolerance against phong, in 8-bit levels (default: 1)")
     p.add_argument("--explain", action="store_true", help="print what will be modelled and why (modes per mesh, lights kept and culled, passes) before rendering")
@@ -149,6 +158,14 @@ def add_render_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--crease", type=float, help="split averaged normals at this angle in degrees")
     p.add_argument("--allow-outside-paths", action="store_true", help="open mtllib files outside the OBJ's folder")
     p.add_argument("--threads", type=int, help="render threads (default: all cores)")
+    p.add_argument("--srgb", action="store_true", help="encode the colour with the sRGB transfer function (default: linear values as they are)")
+    p.add_argument("--rgba", action="store_true", help="add an alpha channel: opaque where a triangle is drawn, transparent elsewhere")
+    p.add_argument("--bit-depth", type=int, choices=(8, 16), default=None, help="bits per channel of the PNG (default: 8)")
+    p.add_argument("--depth", type=Path, help="also write the depth buffer to this .png or .npy file")
+    p.add_argument("--normals", type=Path, help="also write the normal map to this .png or .npy file")
+    p.add_argument("--ids", type=Path, help="also write the triangle ids to this .npy file (or ids, barycentrics and depth to a .npz)")
+    p.add_argument("--turntable", type=int, metavar="N", help="render N frames orbiting the model: OUT_000.png ... or an animated OUT.gif")
+    p.add_argument("--quiet", action="store_true", help="no progress bar for batches")
 
 
 def build_parser() -> Parser:
@@ -161,9 +178,9 @@ def build_parser() -> Parser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     render = sub.add_parser(
         "render",
-        help="render an OBJ file to PNG",
-        description="Render an OBJ file to a PNG image.",
-        epilog=LIGHT_SYNTAX + "\n\n" + RENDER_EXAMPLES,
+        help="render OBJ, PLY, STL or scene files to PNG",
+        description="Render a mesh file (OBJ, PLY, STL) or a TOML scene file to a PNG image; several files to a folder of them.",
+        epilog=LIGHT_SYNTAX + "\n\n" + OUTPUTS + "\n\n" + RENDER_EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_render_arguments(render)
@@ -197,38 +214,55 @@ def bench_module():
     return bench
 
 
-def camera_for(mesh: Mesh, args: argparse.Namespace, aspect: float) -> Camera:
-    """The camera the flags ask for: framed automatically unless --eye is given."""
-    fitted = Camera.fit(mesh, fov=args.fov, orthographic=args.ortho, aspect=aspect)
-    if args.eye is None and args.target is None:
-        return fitted
-    target = floats(args.target, 3, "--target") if args.target else fitted.target
-    eye = floats(args.eye, 3, "--eye") if args.eye else fitted.eye
-    distance = float(np.linalg.norm(np.subtract(eye, target)))
-    radius = mesh.bounding_sphere()[1]
-    near = max(distance - 2.0 * radius, distance * 1e-3) if not args.ortho else 0.0
-    far = distance + 2.0 * radius
-    height = fitted.height or 2.0
-    return Camera(eye, target, fitted.up, fov=args.fov, near=near, far=max(far, near * 2.0 + 1e-6), orthographic=args.ortho, height=height)
+@dataclass
+class Job:
+    """One input made ready to render: its scene lit for any camera, the
+    camera, the size and the render options."""
+
+    scene_for: Callable[[Camera], Scene]
+    camera: Camera
+    width: int
+    height: int
+    options: dict
 
 
-def run_render(args: argparse.Namespace) -> None:
+def output_options(args: argparse.Namespace) -> dict:
+    """The render options the output flags ask for."""
+    options: dict = {}
+    if args.srgb:
+        options["srgb"] = True
+    if args.rgba:
+        options["alpha"] = True
+    if args.bit_depth is not None:
+        options["bit_depth"] = args.bit_depth
+    if args.threads is not None:
+        options["threads"] = args.threads
+    if args.depth or args.normals or args.ids:
+        options.update(depth=True, normals=bool(args.normals), ids=bool(args.ids), bary=bool(args.ids))
+    return options
+
+
+def mesh_job(path: Path, args: argparse.Namespace) -> Job:
+    """A mesh file rendered as the flags say: framed automatically, lit by
+    --light or the key light beside the camera."""
     w, h = size(args.size)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        mesh = Mesh.from_obj(args.input, crease_angle=args.crease, allow_outside_paths=args.allow_outside_paths)
-    for warning in caught:
-        print(f"raster: warning: {warning.message}", file=sys.stderr)
-    camera = camera_for(mesh, args, w / h)
-    scene = Scene(ambient=colour(args.ambient), background=colour(args.background))
-    for light in args.light or []:
-        scene.add_light(parse_light(light))
-    if not args.light:
-        scene.add_light(key_light(camera))
+    mesh = Mesh.from_file(path, crease_angle=args.crease, allow_outside_paths=args.allow_outside_paths)
+    eye = floats(args.eye, 3, "--eye") if args.eye else None
+    target = floats(args.target, 3, "--target") if args.target else None
+    camera = camera_for(mesh, w / h, fov=args.fov, orthographic=args.ortho, eye=eye, look_at=target)
+    lights = [parse_light(light) for light in args.light]
     material: Optional[Material] = None
     if args.color is not None or args.shininess is not None:
         material = Material(kd=colour(args.color) if args.color else 0.8, shininess=32.0 if args.shininess is None else args.shininess)
-    scene.add(mesh, material)
+    ambient, background = colour(args.ambient), colour(args.background)
+
+    def scene_for(cam: Camera) -> Scene:
+        scene = Scene(ambient=ambient, background=background)
+        for light in lights or [key_light(cam)]:
+            scene.add_light(light)
+        scene.add(mesh, material)
+        return scene
+
     options = dict(
         shading=args.shading,
         specular=args.specular,
@@ -238,9 +272,129 @@ def run_render(args: argparse.Namespace) -> None:
         threads=args.threads,
         tolerance=args.tolerance,
     )
+    return Job(scene_for, camera, w, h, {**options, **output_options(args)})
+
+
+def scene_job(path: Path, args: argparse.Namespace) -> Job:
+    """A scene file: its own scene, camera and settings; the output flags add to them."""
+    sf = scenefile.load(path)
+    return Job(lambda _: sf.scene, sf.camera, sf.width, sf.height, {**sf.options, **output_options(args)})
+
+
+def job_for(path: Path, args: argparse.Namespace) -> Job:
+    return scene_job(path, args) if path.suffix.lower() == ".toml" else mesh_job(path, args)
+
+
+def render_job(job: Job, camera: Optional[Camera] = None, **overrides) -> Frame:
+    camera = camera or job.camera
+    return job.scene_for(camera).render(camera, job.width, job.height, **{**job.options, **overrides})
+
+
+def run_render(args: argparse.Namespace) -> None:
+    if args.turntable is not None and args.turntable < 1:
+        raise UsageError(f"--turntable must be a positive number of frames, got {args.turntable}")
+    batch = len(args.inputs) > 1 or args.output.is_dir() or str(args.output).endswith(("/", os.sep))
+    extras = [flag for flag, value in (("--depth", args.depth), ("--normals", args.normals), ("--ids", args.ids)) if value is not None]
+    if (batch or args.turntable) and extras:
+        raise UsageError(f"{extras[0]} needs a single input and no --turntable")
+    for kind in ("depth", "normals", "ids"):
+        if getattr(args, kind) is not None:
+            files.check_suffix(kind, getattr(args, kind))
+    if batch:
+        if args.turntable:
+            raise UsageError("--turntable renders one input")
+        return run_batch(args)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        job = job_for(args.inputs[0], args)
+    for warning in caught:
+        print(f"raster: warning: {warning.message}", file=sys.stderr)
     if args.explain:
-        print(scene.explain(camera, w, h, **options))
-    scene.render(camera, w, h, **options).save(args.output)
+        print(job.scene_for(job.camera).explain(job.camera, job.width, job.height, **job.options))
+    if args.turntable:
+        return run_turntable(job, args)
+    frame = render_job(job)
+    frame.save(args.output)
+    files.save_outputs(frame, depth=args.depth, normals=args.normals, ids=args.ids, bit_depth=job.options.get("bit_depth", 8))
+
+
+def run_turntable(job: Job, args: argparse.Namespace) -> None:
+    """N frames orbiting the target about the camera's up axis (the default
+    key light turns with the camera, as if the model turned on a turntable)."""
+    out: Path = args.output
+    gif = out.suffix.lower() == ".gif"
+    if gif and (job.options.get("alpha") or job.options.get("bit_depth", 8) != 8):
+        raise UsageError("an animated GIF is 8-bit RGB: drop --rgba and --bit-depth 16, or write PNG frames")
+    cameras = orbit(job.camera, args.turntable)
+    if gif:
+        write_gif(out, [render_job(job, cam).rgb for cam in cameras], delay_ms=40)
+        return
+    for k, cam in enumerate(cameras):
+        render_job(job, cam).save(out.with_name(f"{out.stem}_{k:03d}{out.suffix or '.png'}"))
+
+
+class Progress:
+    """A plain-text progress bar on stderr, drawn only where stderr is a terminal."""
+
+    def __init__(self, total: int, quiet: bool):
+        self.total, self.done = total, 0
+        self.shown = not quiet and sys.stderr.isatty()
+
+    def step(self, name: str) -> None:
+        self.done += 1
+        if self.shown:
+            filled = 30 * self.done // self.total
+            print(f"\r[{'#' * filled}{' ' * (30 - filled)}] {self.done}/{self.total} {name[:40]:<40}", end="", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.shown:
+            print(file=sys.stderr)
+
+
+def run_batch(args: argparse.Namespace) -> None:
+    """One PNG per input into the output folder. The files are spread over a
+    thread per core, each rendering on one thread (loading and rendering
+    release the GIL), which keeps every core busy on small thumbnails where
+    one render's own threads would mostly wait. A bad file is reported and
+    the others go on."""
+    folder: Path = args.output
+    if folder.exists() and not folder.is_dir():
+        raise UsageError(f"{folder}: not a folder (several inputs write one PNG each into a folder)")
+    targets: dict[Path, Path] = {}
+    for path in args.inputs:
+        target = folder / (path.stem + ".png")
+        if target in targets:
+            raise UsageError(f"{targets[target]} and {path} would both be written to {target}")
+        targets[target] = path
+    folder.mkdir(parents=True, exist_ok=True)
+    threads = args.threads or 1
+    workers = max(1, (os.cpu_count() or 1) // threads)
+
+    def one(path: Path, target: Path) -> None:
+        job = job_for(path, args)
+        render_job(job, threads=threads).save(target)
+
+    failures: list[str] = []
+    progress = Progress(len(targets), args.quiet)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(one, path, target): path for target, path in targets.items()}
+            for future in as_completed(futures):
+                path = futures[future]
+                try:
+                    future.result()
+                except (UsageError, ObjError, FileNotFoundError, ValueError, TypeError, OSError) as e:
+                    failures.append(error_message(e) if str(path) in str(e) else f"{path}: {error_message(e)}")
+                progress.step(path.name)
+    progress.close()
+    for warning in caught:
+        print(f"raster: warning: {warning.message}", file=sys.stderr)
+    for message in failures:
+        print(f"raster: error: {message}", file=sys.stderr)
+    if failures:
+        print(f"raster: {len(failures)} of {len(targets)} files failed", file=sys.stderr)
+        raise SystemExit(1)
 
 
 def run_demo(args: argparse.Namespace) -> None:
@@ -256,6 +410,13 @@ def run_bench(args: argparse.Namespace) -> None:
 COMMANDS: dict[str, Callable[[argparse.Namespace], None]] = {"render": run_render, "demo": run_demo, "bench": run_bench}
 
 
+def error_message(e: Exception) -> str:
+    """One line for an error: a missing file named as such."""
+    if isinstance(e, FileNotFoundError) and e.filename is not None:
+        return f"{e.filename}: no such file"
+    return str(e)
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``raster`` and ``python -m raster``; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -266,10 +427,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         COMMANDS[args.command](args)
     except (UsageError, ObjError, FileNotFoundError, ValueError, TypeError, OSError) as e:
-        message = str(e)
-        if isinstance(e, FileNotFoundError) and e.filename is not None:
-            message = f"{e.filename}: no such file"
-        fail(message)
+        fail(error_message(e))
     except KeyboardInterrupt:
         print("raster: interrupted", file=sys.stderr)
         return 130
