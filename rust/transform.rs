@@ -41,7 +41,7 @@ impl Transform {
         let det = linear.determinant();
         // Relative to the scale of the matrix, so that a tiny but regular scale is accepted.
         let scale = linear.x_axis.length() * linear.y_axis.length() * linear.z_axis.length();
-        if !(det.abs() > 1e-12 * scale) {
+        if det.abs() <= 1e-12 * scale {
             return Err("transform must be invertible (its 3x3 part has zero determinant)".into());
         }
         Ok(Transform { matrix, normal: linear.inverse().transpose() })
@@ -98,7 +98,7 @@ pub fn pose<'a>(mesh: &'a Mesh, t: &Transform) -> Result<Posed<'a>, String> {
         return Ok(Posed { positions: Cow::Borrowed(&mesh.positions), normals: Cow::Borrowed(&mesh.normals), sphere: mesh.bounding_sphere(), mirror: false });
     }
     let positions = map_all(&mesh.positions, |p| t.point(p));
-    if positions.iter().any(|p| !(p.abs().max_element() <= MAX_COORDINATE)) {
+    if positions.iter().any(|p| !p.is_finite() || p.abs().max_element() > MAX_COORDINATE) {
         return Err(format!("the transform moves the mesh beyond coordinates of +-{MAX_COORDINATE:e}"));
     }
     let normals = map_all(&mesh.normals, |n| t.normal(n));

@@ -110,3 +110,10 @@ def test_llvmpipe_refuses_spot_lights(gl):
     scene.add(raster.Mesh.cube())
     with pytest.raises(peers.PeerUnsupported, match="spot"):
         gl.scene(scene)
+
+
+def test_llvmpipe_refuses_instance_transforms(gl):
+    scene = raster.Scene(lights=[raster.PointLight((0, 3, 0))])
+    scene.add(raster.Mesh.cube(), raster.Material(), transform=raster.transform.translate((1, 0, 0)))
+    with pytest.raises(peers.PeerUnsupported, match="instance transforms"):
+        gl.scene(scene)

@@ -232,6 +232,8 @@ class GLScene:
                 raise PeerUnsupported("the GL peer implements point and directional lights, not spot lights")
         if len(self.lights) > MAX_LIGHTS:
             raise PeerUnsupported(f"the GL peer takes at most {MAX_LIGHTS} lights")
+        if any(not np.array_equal(m, np.eye(4)) for m in scene.transforms):
+            raise PeerUnsupported("the GL peer draws meshes where they are, without instance transforms")
         ctx = gl.ctx
         self.meshes: List[dict] = []
         for mesh, override in scene.meshes:
