@@ -115,6 +115,8 @@ def test_meshes_from_files_are_loaded_once(tmp_path):
         ('[renders]\n[[mesh]]\nshape = "cube"\n', ["'renders'"]),
         ('[render]\nbit_depth = 12\n[[mesh]]\nshape = "cube"\n', ["bit_depth must be 8 or 16"]),
         ('[[mesh]]\nshape = "cube"\nscale = 0\n', ["[[mesh]] 1", "non-zero"]),
+        ("mesh = 3\n", ["mesh must be an array of tables"]),
+        ('mesh = ["cube"]\n', ["mesh must be an array of tables"]),
     ],
 )
 def test_errors_name_the_file_table_and_key(tmp_path, text, needles):

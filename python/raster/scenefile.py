@@ -59,22 +59,21 @@ def number(v: Any) -> float:
     return float(v)
 
 
-def integer(v: Any) -> int:
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise TypeError("an integer")
-    return v
+def of_type(kind: type, expected: str) -> Callable[[Any], Any]:
+    """A check that the value is a ``kind`` (TOML's booleans are not integers here)."""
+
+    def check(v: Any) -> Any:
+        if not isinstance(v, kind) or (kind is not bool and isinstance(v, bool)):
+            raise TypeError(expected)
+        return v
+
+    return check
 
 
-def boolean(v: Any) -> bool:
-    if not isinstance(v, bool):
-        raise TypeError("true or false")
-    return v
-
-
-def string(v: Any) -> str:
-    if not isinstance(v, str):
-        raise TypeError("a string")
-    return v
+integer = of_type(int, "an integer")
+boolean = of_type(bool, "true or false")
+string = of_type(str, "a string")
+table = of_type(dict, "a table")
 
 
 def numbers(n: int) -> Callable[[Any], tuple]:
@@ -92,7 +91,7 @@ def numbers(n: int) -> Callable[[Any], tuple]:
 vec3 = numbers(3)
 
 
-def colour(v: Any) -> Union[float, tuple]:
+def one_or_three(v: Any) -> Union[float, tuple]:
     try:
         return number(v)
     except TypeError:
@@ -102,8 +101,7 @@ def colour(v: Any) -> Union[float, tuple]:
             raise TypeError("a number or a list of 3 numbers") from None
 
 
-def number_or_vec3(v: Any) -> Union[float, tuple]:
-    return colour(v)
+colour = one_or_three
 
 
 def matrix4(v: Any) -> np.ndarray:
@@ -130,9 +128,9 @@ def one_of(*choices: str) -> Callable[[Any], str]:
     return check
 
 
-def table(v: Any) -> dict:
-    if not isinstance(v, dict):
-        raise TypeError("a table")
+def tables(v: Any) -> list:
+    if not isinstance(v, list) or not all(isinstance(t, dict) for t in v):
+        raise TypeError("an array of tables ([[...]] entries)")
     return v
 
 
@@ -184,7 +182,7 @@ MESH = {
     "crease": number,
     "translate": vec3,
     "rotate": numbers(4),
-    "scale": number_or_vec3,
+    "scale": one_or_three,
     "matrix": matrix4,
     "material": table,
 }
@@ -197,7 +195,7 @@ LIGHTS = {
         {"position": vec3, "direction": vec3, "inner": number, "outer": number, "falloff": number, "attenuation": vec3, "range": number},
     ),
 }
-TOP = {"render": table, "camera": table, "mesh": list, "light": list}
+TOP = {"render": table, "camera": table, "mesh": tables, "light": tables}
 
 
 @dataclass
@@ -289,7 +287,6 @@ def load(path: Union[str, Path]) -> SceneFile:
         raise r.error("the file", "no [[mesh]] to draw")
     for i, entry in enumerate(entries, 1):
         where = f"[[mesh]] {i}"
-        entry = r.values(where, table, v=entry) if not isinstance(entry, dict) else entry
         shape_keys = SHAPES[entry["shape"]][1] if isinstance(entry.get("shape"), str) and entry["shape"] in SHAPES else {}
         m = r.check(entry, {**MESH, **shape_keys}, where)
         if ("file" in m) == ("shape" in m):
@@ -315,7 +312,6 @@ def load(path: Union[str, Path]) -> SceneFile:
     lights = top.get("light", [])
     for i, entry in enumerate(lights, 1):
         where = f"[[light]] {i}"
-        entry = r.values(where, table, v=entry) if not isinstance(entry, dict) else entry
         kind = r.check({"type": entry.get("type")}, {"type": LIGHT_COMMON["type"]}, where)["type"]
         make, own = LIGHTS[kind]
         values = r.check(entry, {**LIGHT_COMMON, **own}, where)
