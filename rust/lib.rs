@@ -6,6 +6,7 @@
 pub mod adaptive;
 pub mod camera;
 pub mod clip;
+pub mod environment;
 pub mod error;
 pub mod frame;
 pub mod light;
@@ -15,9 +16,11 @@ pub mod normals;
 pub mod obj;
 pub mod polygon;
 pub mod raster;
+pub mod refraction;
 pub mod render;
 pub mod shade;
 pub mod shapes;
+pub mod transparent;
 pub mod vertex;
 
 #[cfg(feature = "python")]
@@ -29,5 +32,8 @@ pub use frame::Frame;
 pub use light::{Attenuation, Light, LightColours, LightKind, Material};
 pub use lighting::{shade_point, Lights, SpecularModel, Viewer};
 pub use mesh::Mesh;
+pub use environment::Environment;
+pub use refraction::{Fresnel, Glass};
 pub use render::{render, RenderSettings, Scene, SceneItem};
+pub use transparent::Refraction;
 pub use shade::ShadingMode;

@@ -2,6 +2,7 @@
 //! (SPEC.md, 'Lighting'), with the two per-light factors that depend only on
 //! distance and direction: `attenuation` and `spot_factor`.
 
+use crate::refraction::Glass;
 use glam::Vec3;
 
 /// Surface reflectances of SPEC.md's total-colour equation.
@@ -18,6 +19,9 @@ pub struct Material {
     pub ke: Vec3,
     /// Glossiness `p` of the specular lobe, in [0, inf).
     pub shininess: f32,
+    /// Where set, the material is transparent (SPEC.md 'Refraction'): drawn
+    /// by the transparent passes, not lit.
+    pub glass: Option<Glass>,
 }
 
 impl Default for Material {
@@ -31,6 +35,7 @@ impl Default for Material {
             ks: Vec3::splat(0.25),
             ke: Vec3::ZERO,
             shininess: 32.0,
+            glass: None,
         }
     }
 }
@@ -60,7 +65,13 @@ impl Material {
         if !shininess.is_finite() || shininess < 0.0 {
             return Err(format!("shininess must be finite and >= 0, got {shininess}"));
         }
-        Ok(Material { name: name.to_string(), ka, kd, ks, ke, shininess })
+        Ok(Material { name: name.to_string(), ka, kd, ks, ke, shininess, glass: None })
+    }
+
+    /// A transparent material: no reflectances of its own, all its colour
+    /// comes from the Fresnel split of what its rays see.
+    pub fn transparent(name: &str, glass: Glass) -> Self {
+        Material { name: name.to_string(), ka: Vec3::ZERO, kd: Vec3::ZERO, ks: Vec3::ZERO, ke: Vec3::ZERO, shininess: 0.0, glass: Some(glass) }
     }
 }
 

@@ -5,6 +5,7 @@
 
 use crate::error::{Error, Result};
 use crate::light::Material;
+use crate::refraction::{Fresnel, Glass};
 use crate::mesh::{Mesh, MAX_COORDINATE};
 use crate::normals::face_normal;
 use crate::polygon::triangulate;
@@ -140,6 +141,10 @@ fn drop_malformed_mtl_lines(text: &str) -> (String, Vec<(usize, &str)>) {
 /// MTL colours and glossiness to a Material; SPEC.md's colours are used as
 /// given. Missing values: Kd 0.8, Ka = Kd, Ks 0, Ke 0, Ns 32.
 fn material_from_mtl(m: &tobj::Material) -> std::result::Result<Material, String> {
+    if is_transparent_mtl(m) {
+        let ior = m.optical_density.unwrap_or(DEFAULT_MTL_IOR);
+        return Ok(Material::transparent(&m.name, Glass::new(Vec3::splat(ior), Vec3::ZERO, Fresnel::Exact)?));
+    }
     let d = Material::default();
     let kd = m.diffuse.map_or(d.kd, Vec3::from);
     Material::new(
@@ -150,6 +155,17 @@ fn material_from_mtl(m: &tobj::Material) -> std::result::Result<Material, String
         m.emissive.map_or(Vec3::ZERO, Vec3::from),
         m.shininess.unwrap_or(d.shininess),
     )
+}
+
+/// The index of a transparent MTL material without `Ni`: light crown glass.
+const DEFAULT_MTL_IOR: f32 = 1.52;
+
+/// docs/refraction.md: an MTL material is transparent where `d < 1`, where
+/// `Tr > 0` (read as `1 - d`, as most exporters write it), or where `illum`
+/// is 4, 6 or 7 (the refraction models). `Ni` alone does not make it glass.
+fn is_transparent_mtl(m: &tobj::Material) -> bool {
+    let tr = m.unknown_param.get("Tr").and_then(|v| v.split_whitespace().next()?.parse::<f32>().ok());
+    m.dissolve.is_some_and(|d| d < 1.0) || tr.is_some_and(|t| t > 0.0) || matches!(m.illumination_model, Some(4 | 6 | 7))
 }
 
 /// Load an OBJ file and the materials of its MTL.
@@ -318,5 +334,22 @@ mod tests {
         assert_eq!(l.mesh.materials[0].kd, Vec3::new(1.0, 0.0, 0.0));
         assert_eq!(l.mesh.materials[0].ka, Vec3::new(1.0, 0.0, 0.0));
         assert_eq!(l.mesh.materials[0].shininess, 50.0);
+    }
+
+    #[test]
+    fn transparent_mtl_materials_become_glass() {
+        // Ni alone (the Cornell box's walls) is not glass; d < 1, Tr > 0 and illum 4/6/7 are.
+        write("glass.mtl", b"newmtl wall\nKd 1 1 1\nNi 1.5\nnewmtl d\nd 0.5\nNi 1.33\nnewmtl tr\nTr 0.9\nnewmtl il\nillum 7\nNi 1.65\nnewmtl opaque_tr\nTr 0\nd 1\n");
+        let mut obj = String::from("mtllib glass.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\n");
+        for m in ["wall", "d", "tr", "il", "opaque_tr"] {
+            obj.push_str(&format!("usemtl {m}\nf 1 2 3\n"));
+        }
+        let l = load_obj(&write("glass.obj", obj.as_bytes()), &ObjOptions::default()).unwrap();
+        let ior = |name: &str| l.mesh.materials.iter().find(|m| m.name == name).unwrap().glass.map(|g| g.ior.x);
+        assert_eq!(ior("wall"), None);
+        assert_eq!(ior("d"), Some(1.33));
+        assert_eq!(ior("tr"), Some(DEFAULT_MTL_IOR));
+        assert_eq!(ior("il"), Some(1.65));
+        assert_eq!(ior("opaque_tr"), None);
     }
 }

@@ -3,6 +3,7 @@
 //! GIL released. No rendering logic lives here.
 
 use crate::camera::{Camera, Projection, DEFAULT_VIEW_DIRECTION};
+use crate::environment::Environment;
 use crate::error::Error;
 use crate::frame::write_png;
 use crate::light::{Attenuation, Light, LightColours, LightKind, Material};
@@ -10,8 +11,10 @@ use crate::lighting::SpecularModel;
 use crate::mesh::Mesh;
 use crate::obj::{load_obj, ObjOptions};
 use crate::render::{render, RenderSettings, Scene, SceneItem};
+use crate::refraction::{self, Fresnel, Glass};
 use crate::shade::ShadingMode;
 use crate::shapes;
+use crate::transparent::Refraction;
 use glam::{DVec3, Vec3};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray2, PyArray3, PyReadonlyArray2, PyReadonlyArray3, PyArrayMethods, PyUntypedArrayMethods};
@@ -151,8 +154,104 @@ impl PyMaterial {
     }
     fn __repr__(&self) -> String {
         let m = &self.0;
+        if let Some(g) = &m.glass {
+            return format!("Material.glass(ior={:?}, absorption={:?}, fresnel='{}', name='{}')", v3(g.ior), v3(g.absorption), fresnel_name(g.fresnel), m.name);
+        }
         format!("Material(kd={:?}, ka={:?}, ks={:?}, ke={:?}, shininess={:?}, name='{}')", v3(m.kd), v3(m.ka), v3(m.ks), v3(m.ke), m.shininess, m.name)
     }
+
+    /// A transparent material (see the stub for the arguments).
+    #[staticmethod]
+    #[pyo3(signature = (ior=IorArg::Preset("crown".into()), absorption=ColourArg::Grey(0.0), cauchy=None, fresnel="exact", name="glass"))]
+    fn glass(ior: IorArg, absorption: ColourArg, cauchy: Option<(f32, f32)>, fresnel: &str, name: &str) -> PyResult<Self> {
+        let model = match fresnel {
+            "exact" => Fresnel::Exact,
+            "schlick" => Fresnel::Schlick,
+            _ => return Err(invalid(format!("fresnel must be 'exact' or 'schlick', got {fresnel:?}"))),
+        };
+        let glass = match cauchy {
+            Some((a, b)) => Glass::cauchy(a, b, absorption.into(), model),
+            None => Glass::new(ior.value()?, absorption.into(), model),
+        };
+        glass.map(|g| PyMaterial(Material::transparent(name, g))).map_err(invalid)
+    }
+    /// Whether the material is transparent (drawn by the refraction passes).
+    #[getter]
+    fn transparent(&self) -> bool {
+        self.0.glass.is_some()
+    }
+    /// The index of refraction per channel (r, g, b); None for an opaque material.
+    #[getter]
+    fn ior(&self) -> Option<(f32, f32, f32)> {
+        self.0.glass.map(|g| v3(g.ior))
+    }
+    /// The absorption coefficient per channel, per unit of scene distance; None for an opaque material.
+    #[getter]
+    fn absorption(&self) -> Option<(f32, f32, f32)> {
+        self.0.glass.map(|g| v3(g.absorption))
+    }
+    /// 'exact' or 'schlick'; None for an opaque material.
+    #[getter]
+    fn fresnel(&self) -> Option<&'static str> {
+        self.0.glass.map(|g| fresnel_name(g.fresnel))
+    }
+}
+
+fn fresnel_name(f: Fresnel) -> &'static str {
+    match f {
+        Fresnel::Exact => "exact",
+        Fresnel::Schlick => "schlick",
+    }
+}
+
+/// An index of refraction: one number, one per channel, or a preset's name.
+#[derive(FromPyObject)]
+enum IorArg {
+    One(f32),
+    Rgb([f32; 3]),
+    Preset(String),
+}
+
+impl IorArg {
+    fn value(self) -> PyResult<Vec3> {
+        match self {
+            IorArg::One(n) => Ok(Vec3::splat(n)),
+            IorArg::Rgb(n) => Ok(Vec3::from(n)),
+            IorArg::Preset(name) => refraction::preset(&name).map(Vec3::splat).ok_or_else(|| {
+                let names: Vec<&str> = refraction::PRESETS.iter().map(|(n, _)| *n).collect();
+                invalid(format!("ior preset must be one of {names:?}, got {name:?}"))
+            }),
+        }
+    }
+}
+
+/// An environment: a colour, 'sky', 'checker', or the path of an equirectangular PNG.
+#[derive(FromPyObject)]
+enum EnvironmentArg {
+    Colour(ColourArg),
+    Name(PathBuf),
+}
+
+fn environment_of(arg: EnvironmentArg) -> PyResult<Environment> {
+    match arg {
+        EnvironmentArg::Colour(c) => {
+            let c: Vec3 = c.into();
+            if !c.is_finite() || c.min_element() < 0.0 {
+                return Err(invalid(format!("environment colour must be finite and non-negative, got {:?}", c.to_array())));
+            }
+            Ok(Environment::Solid(c))
+        }
+        EnvironmentArg::Name(p) if p.as_os_str() == "sky" => Ok(Environment::Sky),
+        EnvironmentArg::Name(p) if p.as_os_str() == "checker" => Ok(Environment::Checker),
+        EnvironmentArg::Name(p) => Environment::load(&p).map_err(to_py),
+    }
+}
+
+fn parse_refraction(s: &str) -> PyResult<Refraction> {
+    [Refraction::None, Refraction::Single, Refraction::Double]
+        .into_iter()
+        .find(|r| r.name() == s)
+        .ok_or_else(|| invalid(format!("refraction must be 'none', 'single' or 'double', got {s:?}")))
 }
 
 // ---------------------------------------------------------------- Lights
@@ -607,6 +706,8 @@ pub struct PyScene {
     lights: Vec<PyObject>,
     ambient: Vec3,
     background: Vec3,
+    /// The environment as given, and as the core reads it.
+    environment: Option<(PyObject, Environment)>,
 }
 
 impl PyScene {
@@ -641,9 +742,15 @@ fn parse_specular(s: &str) -> PyResult<SpecularModel> {
 #[pymethods]
 impl PyScene {
     #[new]
-    #[pyo3(signature = (lights=Vec::new(), ambient=ColourArg::Grey(0.2), background=ColourArg::Grey(0.0)))]
-    fn new(lights: Vec<Bound<'_, PyAny>>, ambient: ColourArg, background: ColourArg) -> PyResult<Self> {
-        let mut s = PyScene { items: Vec::new(), lights: Vec::new(), ambient: ambient.into(), background: background.into() };
+    #[pyo3(signature = (lights=Vec::new(), ambient=ColourArg::Grey(0.2), background=ColourArg::Grey(0.0), environment=None))]
+    fn new(lights: Vec<Bound<'_, PyAny>>, ambient: ColourArg, background: ColourArg, environment: Option<Bound<'_, PyAny>>) -> PyResult<Self> {
+        let environment = match environment {
+            Some(e) => Some((e.clone().unbind(), environment_of(e.extract().map_err(|_| {
+                PyTypeError::new_err(format!("environment must be a colour, 'sky', 'checker' or a PNG path, got {}", e.repr().map_or_else(|_| "?".into(), |r| r.to_string())))
+            })?)?)),
+            None => None,
+        };
+        let mut s = PyScene { items: Vec::new(), lights: Vec::new(), ambient: ambient.into(), background: background.into(), environment };
         for (what, c) in [("ambient", s.ambient), ("background", s.background)] {
             if !c.is_finite() || c.min_element() < 0.0 {
                 return Err(invalid(format!("{what} must be finite and non-negative, got {:?}", c.to_array())));
@@ -684,10 +791,15 @@ impl PyScene {
     fn background(&self) -> (f32, f32, f32) {
         v3(self.background)
     }
+    /// The environment as given (None: the background colour).
+    #[getter]
+    fn environment(&self, py: Python<'_>) -> Option<PyObject> {
+        self.environment.as_ref().map(|(e, _)| e.clone_ref(py))
+    }
 
     /// Render the scene to a Frame. The GIL is released while rendering, and
     /// Ctrl-C stops a long render within a fraction of a second.
-    #[pyo3(signature = (camera, width, height, shading="phong", specular="blinn", local_viewer=None, two_sided=false, cull_back_faces=false, threads=None, linear=false, depth=false, ids=false, tolerance=1.0, error_bounds=false, dry_run=false))]
+    #[pyo3(signature = (camera, width, height, shading="phong", specular="blinn", local_viewer=None, two_sided=false, cull_back_faces=false, threads=None, linear=false, depth=false, ids=false, tolerance=1.0, error_bounds=false, dry_run=false, refraction="double"))]
     #[allow(clippy::too_many_arguments)]
     fn render(
         &self,
@@ -707,6 +819,7 @@ impl PyScene {
         tolerance: f32,
         error_bounds: bool,
         dry_run: bool,
+        refraction: &str,
     ) -> PyResult<PyFrame> {
         let dim = |v: i64| u32::try_from(v).map_err(|_| invalid(format!("image size {width}x{height} is invalid: sides must be positive")));
         let threads = threads.map(|t| usize::try_from(t).map_err(|_| invalid(format!("threads must be positive, got {t}")))).transpose()?;
@@ -725,12 +838,14 @@ impl PyScene {
             tolerance,
             error_bounds,
             dry_run,
+            refraction: parse_refraction(refraction)?,
         };
         let scene = Scene {
             items: self.items.iter().map(|(m, mat)| SceneItem { mesh: m.get().0.clone(), material: mat.as_ref().map(|m| m.0.clone()) }).collect(),
             lights: self.lights.iter().map(|l| light_of(l.bind(py))).collect::<PyResult<_>>()?,
             ambient: self.ambient,
             background: self.background,
+            environment: self.environment.as_ref().map(|(_, e)| e.clone()),
         };
         let camera = camera.0;
         let frame = run_interruptibly(py, move |cancel| render(&scene, &camera, &settings, cancel))?;
@@ -900,5 +1015,6 @@ fn _raster(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyFrame>()?;
     m.add_function(wrap_pyfunction!(py_write_png, m)?)?;
     m.add("ObjError", m.py().get_type::<ObjError>())?;
+    m.add("IOR_PRESETS", refraction::PRESETS.into_iter().collect::<std::collections::HashMap<_, _>>())?;
     Ok(())
 }

@@ -6,6 +6,7 @@
 
 use crate::camera::Camera;
 use crate::clip::{clip_triangle, outside_frustum, ClipPlanes, ClipVertex, MAX_CLIPPED};
+use crate::environment::Environment;
 use crate::error::{Error, Result};
 use crate::adaptive::{self, ErrorBounds};
 use crate::frame::{Frame, MeshReport};
@@ -15,7 +16,9 @@ use crate::mesh::Mesh;
 use crate::normals::face_normal;
 use crate::raster::scan::{scan_triangle, Band};
 use crate::raster::setup::{prepare, to_window, Needs, Prepared};
+use crate::refraction::Glass;
 use crate::shade::{self, Corners, FlatShader, GouraudShader, PhongShader, ShadeContext, ShadingMode, Triangle};
+use crate::transparent::{Layer, NormalShader, Refraction, Resolve, Surface};
 use crate::vertex::{self, Vertices};
 use glam::{DVec3, DVec4, Vec3};
 use rayon::prelude::*;
@@ -48,6 +51,8 @@ pub struct Scene {
     /// Global ambient `La`.
     pub ambient: Vec3,
     pub background: Vec3,
+    /// What reflected and refracted rays see; None: the background colour.
+    pub environment: Option<Environment>,
 }
 
 #[derive(Clone, Debug)]
@@ -72,6 +77,8 @@ pub struct RenderSettings {
     pub dry_run: bool,
     /// Report each drawn triangle's error bounds (adaptive.rs).
     pub error_bounds: bool,
+    /// Which interfaces of transparent meshes bend rays (transparent.rs).
+    pub refraction: Refraction,
 }
 
 impl Default for RenderSettings {
@@ -91,6 +98,7 @@ impl Default for RenderSettings {
             tolerance: 1.0,
             dry_run: false,
             error_bounds: false,
+            refraction: Refraction::Double,
         }
     }
 }
@@ -286,21 +294,24 @@ impl Assembly<'_> {
         let attrs = [attr(0), attr(1), attr(2)];
         let mut counted = false;
         let id = self.first_id + f as u32;
+        // Transparent triangles go to the transparent passes, which read Phong's normals.
+        let transparent = self.ctx.materials[corners.material as usize].glass.is_some();
         for p in pieces.iter().flatten() {
-            let bounds = self.bounds_for(&corners, p);
-            let mode = self.mode_for(bounds);
+            let bounds = if transparent { None } else { self.bounds_for(&corners, p) };
+            let mode = if transparent { ShadingMode::Phong } else { self.mode_for(bounds) };
             if !counted {
                 out.drawn[mode as usize] += 1;
                 out.bounds.extend(bounds.map(|b| (id, b)));
                 counted = true;
             }
-            let (a, b, face_normal) = shade::inputs(mode, self.ctx, &corners, p.front);
+            // The passes want the outward normal of back faces too: never flipped.
+            let (a, b, face_normal) = shade::inputs(mode, self.ctx, &corners, p.front || transparent);
             let needs = Needs {
                 weights: mode != ShadingMode::Flat,
-                position: mode == ShadingMode::Phong,
-                view_depth: self.settings.depth,
+                position: mode == ShadingMode::Phong && !transparent,
+                view_depth: self.settings.depth || transparent,
             };
-            out.push(Triangle { setup: p.finish(&attrs, needs), a, b, face_normal, material: corners.material, mode, id });
+            out.push(Triangle { setup: p.finish(&attrs, needs), a, b, face_normal, material: corners.material, mode, transparent, id });
         }
     }
 }
@@ -319,6 +330,9 @@ fn scan_bands(bands: &mut [Band], chunks: &[ChunkWork], ctx: &ShadeContext, canc
                     return;
                 }
                 let tri = &work.tris[t as usize];
+                if tri.transparent {
+                    continue;
+                }
                 match tri.mode {
                     ShadingMode::Flat => scan_triangle(tri, &FlatShader, band),
                     ShadingMode::Gouraud => scan_triangle(tri, &GouraudShader, band),
@@ -329,8 +343,45 @@ fn scan_bands(bands: &mut [Band], chunks: &[ChunkWork], ctx: &ShadeContext, canc
     });
 }
 
+/// The transparent passes' span walk: each band's transparent triangles,
+/// back faces into the back layer and front faces into the front one;
+/// `first_glass` is the item's first material in the scene's glass table.
+fn scan_transparent<'a>(layers: &mut [(Band<'a>, Band<'a>)], chunks: &[ChunkWork], first_glass: usize, cancel: &AtomicBool) {
+    layers.par_iter_mut().enumerate().for_each(|(bi, (back, front))| {
+        for work in chunks {
+            for (k, &t) in work.bins[bi].iter().enumerate() {
+                if k % CANCEL_EVERY == 0 && cancel.load(Ordering::Relaxed) {
+                    return;
+                }
+                let tri = &work.tris[t as usize];
+                if tri.transparent {
+                    let surface = Surface { tri, glass: (first_glass + tri.material as usize) as i64 };
+                    scan_triangle(&surface, &NormalShader, if tri.setup.front { &mut *front } else { &mut *back });
+                }
+            }
+        }
+    });
+}
+
+/// The materials an item is drawn with: its own, the mesh's, or the default.
+fn item_materials<'a>(item: &'a SceneItem, default: &'a [Material]) -> &'a [Material] {
+    match &item.material {
+        Some(m) => std::slice::from_ref(m),
+        None if !item.mesh.materials.is_empty() => &item.mesh.materials,
+        None => default,
+    }
+}
+
 fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, cancel: &AtomicBool) -> Result<Frame> {
     let (width, height) = (settings.width as usize, settings.height as usize);
+    let default_material = [Material::default()];
+    // The scene's materials, items' tables one after another, by their glass.
+    let glasses: Vec<Option<Glass>> = scene.items.iter().flat_map(|i| item_materials(i, &default_material).iter().map(|m| m.glass)).collect();
+    let has_glass = glasses.iter().any(Option::is_some) && !settings.dry_run;
+    // The transparent passes read the opaque pass's colour and view depth.
+    let (want_linear, want_depth) = (settings.linear, settings.depth);
+    let settings = &RenderSettings { linear: want_linear || has_glass, depth: want_depth || has_glass, ..settings.clone() };
+    let mut layers = has_glass.then(|| [Layer::new(width * height), Layer::new(width * height)]);
     let pixels = width * height;
     // Zeroed allocations are cheap (fresh pages); the bands clear them in parallel.
     let mut rgb = vec![0u8; 3 * pixels];
@@ -362,6 +413,8 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             })
             .collect();
         bands.par_iter_mut().for_each(|b| b.clear(scene.background));
+        let mut glass_bands: Option<Vec<(Band, Band)>> = layers.as_mut().map(|[back, front]| back.bands(width, BAND_ROWS).into_iter().zip(front.bands(width, BAND_ROWS)).collect());
+        let mut first_glass = 0;
         let local = settings.local_viewer.unwrap_or(camera.is_perspective());
         let viewer = if local { Viewer::Local(camera.eye.as_vec3()) } else { Viewer::Infinite(camera.back_axis()) };
         let view = camera.view();
@@ -369,7 +422,6 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         let planes = ClipPlanes::new(settings.width, settings.height);
         let mut chunks: Vec<ChunkWork> =
             (0..CHUNKS_PER_BATCH).map(|_| ChunkWork { tris: Vec::new(), bins: vec![Vec::new(); bands.len()], drawn: [0; 3], bounds: Vec::new() }).collect();
-        let default_material = [Material::default()];
         let mut first_id = 0u32;
         for item in &scene.items {
             let mesh = &*item.mesh;
@@ -387,11 +439,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                 }
             }
             let lights = Lights { global_ambient: scene.ambient, lights: kept };
-            let materials: &[Material] = match &item.material {
-                Some(m) => std::slice::from_ref(m),
-                None if !mesh.materials.is_empty() => &mesh.materials,
-                None => &default_material,
-            };
+            let materials = item_materials(item, &default_material);
             let ctx = ShadeContext { materials, lights: &lights, model: settings.specular, viewer, two_sided: settings.two_sided };
             let overridden = item.material.is_some();
             let mut verts = vertex::transform(mesh, &view, &proj, &planes, settings.width, settings.height);
@@ -428,7 +476,11 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                 if !settings.dry_run {
                     scan_bands(&mut bands, &chunks, &ctx, cancel);
                 }
+                if let Some(layers) = glass_bands.as_mut().filter(|_| materials.iter().any(|m| m.glass.is_some())) {
+                    scan_transparent(layers, &chunks, first_glass, cancel);
+                }
             }
+            first_glass += materials.len();
             first_id += n as u32;
             report.push(mesh_report);
         }
@@ -436,6 +488,28 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
     // A band may have stopped early on the flag: never return a partial image.
     if cancel.load(Ordering::Relaxed) {
         return Err(Error::Cancelled);
+    }
+    if let (Some([back, front]), Some(colour), Some(view_depth)) = (&layers, linear.as_mut(), depth.as_ref()) {
+        let background = Environment::Solid(scene.background);
+        let opaque_colour = colour.clone();
+        let resolve = Resolve {
+            camera,
+            environment: scene.environment.as_ref().unwrap_or(&background),
+            glasses: &glasses,
+            refraction: settings.refraction,
+            back,
+            front,
+            opaque_colour: &opaque_colour,
+            opaque_z: &zbuf,
+            opaque_depth: view_depth,
+        };
+        resolve.draw(width, height, &mut rgb, colour);
+    }
+    if !want_linear {
+        linear = None;
+    }
+    if !want_depth {
+        depth = None;
     }
     Ok(Frame { width: settings.width, height: settings.height, rgb, linear, depth, ids, report, error_bounds })
 }

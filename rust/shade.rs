@@ -66,6 +66,8 @@ pub struct Triangle {
     pub material: u32,
     /// The mode this triangle is drawn in (never Auto).
     pub mode: ShadingMode,
+    /// Its material is transparent: drawn by the transparent passes, not the opaque one.
+    pub transparent: bool,
     /// Its index in the scene (meshes' triangles numbered in order), for the id buffer.
     pub id: u32,
 }
@@ -151,14 +153,24 @@ impl PixelShader<Triangle> for GouraudShader {
 /// (SPEC.md: it falls back to the face normal).
 const MIN_NORMAL_LENGTH2: f32 = 1e-12;
 
+/// Phong's per-pixel normal: the vertex normals interpolated with weights
+/// `b` and renormalised, the face normal where that vanishes.
+#[inline(always)]
+pub fn pixel_normal(t: &Triangle, b: [f32; 3]) -> Vec3 {
+    let n = mix(&t.b, b);
+    let len2 = n.length_squared();
+    if len2 > MIN_NORMAL_LENGTH2 && len2.is_finite() {
+        n / len2.sqrt()
+    } else {
+        t.face_normal
+    }
+}
+
 impl PixelShader<Triangle> for PhongShader<'_> {
     #[inline(always)]
     fn shade(&self, t: &Triangle, b: [f32; 3], frag: &Fragment) -> (Vec3, Vec3) {
         let p = Vec3::new(frag.attribute(0), frag.attribute(1), frag.attribute(2));
-        let n = mix(&t.b, b);
-        let len2 = n.length_squared();
-        let n = if len2 > MIN_NORMAL_LENGTH2 && len2.is_finite() { n / len2.sqrt() } else { t.face_normal };
-        let c = self.0.light(t.material, p, n);
+        let c = self.0.light(t.material, p, pixel_normal(t, b));
         (c, clamp01(c))
     }
 }

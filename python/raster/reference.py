@@ -608,13 +608,17 @@ def render(
     threads=None,
     linear=False,
     depth=False,
+    refraction="double",
 ):
     """Render ``scene`` as :meth:`raster.Scene.render` does (same arguments,
-    same arrays); ``threads`` is accepted and ignored."""
+    same arrays); ``threads`` is accepted and ignored. Transparent meshes go
+    through the passes of SPEC.md 'Refraction' (``draw_transparent``)."""
     if shading not in ("flat", "gouraud", "phong"):
         raise ValueError(f"shading must be 'flat', 'gouraud' or 'phong', got {shading!r}")
     if specular not in ("blinn", "phong"):
         raise ValueError(f"specular must be 'blinn' or 'phong', got {specular!r}")
+    if refraction not in ("none", "single", "double"):
+        raise ValueError(f"refraction must be 'none', 'single' or 'double', got {refraction!r}")
     width, height = int(width), int(height)
     if width <= 0 or height <= 0:
         raise ValueError(f"image size {width}x{height} is invalid")
@@ -635,10 +639,15 @@ def render(
 
     if scene.meshes:
         tris, table = gather_triangles(scene, view, proj)
-        pc = assemble(tris, width, height, cull_back_faces)
+        everything = assemble(tris, width, height, cull_back_faces)
+        glass_tri = np.array([m.transparent for m in table])[tris.material]
+        # Transparent triangles are left to the transparent passes.
+        pc = select(everything, ~glass_tri[everything.tri])
         piece, lam = rasterise(pc, width, height)
+        opaque_z = np.ones(width * height)
         pix = np.nonzero(piece >= 0)[0]
         piece, lam = piece[pix], lam[pix]
+        opaque_z[pix] = (lam * pc.z[piece]).sum(1)
         tri = pc.tri[piece]
         b = perspective_weights(lam, pc.inv_w[piece], pc.beta[piece])
         out_depth[pix] = (b * tris.view_depth[tri]).sum(1)
@@ -660,6 +669,12 @@ def render(
                 clamped = np.einsum("ni,nic->nc", b, np.clip(c, 0.0, 1.0)[inv])
         out_linear[pix] = colour
         out_rgb[pix] = clamped
+        if glass_tri.any():
+            screen = Screen(view, proj, eye, target, width, height)
+            opaque = Opaque(out_linear.copy(), out_depth.copy())
+            pix, colour = draw_transparent(scene, table, tris, everything, glass_tri, screen, opaque, opaque_z, refraction, width, height)
+            out_linear[pix] = colour
+            out_rgb[pix] = np.clip(colour, 0.0, 1.0)
 
     return ReferenceFrame(
         rgb=quantise(out_rgb).reshape(height, width, 3),
@@ -707,3 +722,281 @@ def shade_phong(scene, tris, table, model, t, flip, b, eye, target, local_viewer
     V = viewer(P, eye, target, local_viewer)
     c = shade(scene, surface(table, tris.material[t]), model, P, N, V)
     return c, np.clip(c, 0.0, 1.0)
+
+
+# ============================================== SPEC.md 'Refraction' (docs/refraction.md)
+
+# transparent.rs: total internal reflections followed inside before a path is given up.
+MAX_INTERNAL_BOUNCES = 2
+# transparent.rs: the smallest |dot(direction, forward)| a depth difference is divided by.
+MIN_AXIAL = 1e-3
+# environment.rs: the procedural sky and checker.
+SKY_ZENITH = np.array([0.15, 0.35, 0.8])
+SKY_HORIZON = np.array([0.85, 0.9, 1.0])
+SKY_GROUND = np.array([0.3, 0.27, 0.24])
+CHECKER_SQUARES = (16.0, 8.0)
+CHECKER_LIGHT, CHECKER_DARK = 0.9, 0.1
+
+
+def mirror(I, N):
+    """The mirror direction of ``I`` about ``N``: ``I - 2 dot(N, I) N``."""
+    return I - 2.0 * dot(N, I)[..., None] * N
+
+
+def refract(I, N, eta):
+    """SPEC.md's vector Snell: ``cos_i = -N.I``, ``k = 1 - eta^2 (1 - cos_i^2)``,
+    ``T = eta I + (eta cos_i - sqrt k) N``. Returns ``(T, tir)``; T is zero where ``k < 0``."""
+    eta = np.asarray(eta, dtype=np.float64)
+    cos_i = -dot(N, I)
+    k = 1.0 - eta * eta * (1.0 - cos_i * cos_i)
+    tir = k < 0
+    T = eta[..., None] * I + (eta * cos_i - np.sqrt(np.maximum(k, 0.0)))[..., None] * N
+    return np.where(tir[..., None], 0.0, T), tir
+
+
+def fresnel(model, cos_i, n1, n2):
+    """The Fresnel split ``(R, T)`` of unpolarised light from index ``n1`` into ``n2``.
+    exact: the s and p amplitudes averaged, ``T`` from the transmission coefficients
+    with the factor ``n2 cos_t / (n1 cos_i)``; schlick: ``R0 + (1 - R0)(1 - c)^5``
+    (c on the less dense side), ``T = 1 - R``. Total internal reflection: ``(1, 0)``."""
+    cos_i = np.clip(cos_i, 0.0, 1.0)
+    n1, n2 = np.broadcast_arrays(np.asarray(n1, dtype=np.float64), np.asarray(n2, dtype=np.float64))
+    sin_t2 = (n1 / n2) ** 2 * (1.0 - cos_i * cos_i)
+    tir = sin_t2 > 1.0
+    cos_t = np.sqrt(np.maximum(1.0 - sin_t2, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if model == "schlick":
+            r0 = ((n1 - n2) / (n1 + n2)) ** 2
+            c = np.where(n1 <= n2, cos_i, cos_t)
+            R = r0 + (1.0 - r0) * (1.0 - c) ** 5
+            T = 1.0 - R
+        else:
+            a, b, c, d = n1 * cos_i, n2 * cos_t, n2 * cos_i, n1 * cos_t
+            rs, rp = (a - b) / (a + b), (c - d) / (c + d)
+            ts, tp = 2.0 * a / (a + b), 2.0 * a / (c + d)
+            R = 0.5 * (rs * rs + rp * rp)
+            T = np.where(a > 0, 0.5 * (ts * ts + tp * tp) * b / a, 0.0)
+            grazing = (a + b == 0) | (c + d == 0)
+            R, T = np.where(grazing, 1.0, R), np.where(grazing, 0.0, T)
+    return np.where(tir, 1.0, R), np.where(tir, 0.0, T)
+
+
+def absorption(beta, d):
+    """SPEC.md: the transmittance ``exp(-beta d)`` per channel."""
+    return np.exp(-np.asarray(beta, dtype=np.float64) * np.asarray(d, dtype=np.float64)[..., None])
+
+
+def cauchy(a, b, wavelength_um):
+    """Cauchy's ``n = A + B / lambda^2`` (lambda in micrometres)."""
+    return a + b / (wavelength_um * wavelength_um)
+
+
+def equirect_uv(d):
+    """Longitude ``1/2 + atan2(x, -z) / 2 pi`` and colatitude ``acos(y) / pi`` of unit ``d``."""
+    return 0.5 + np.arctan2(d[..., 0], -d[..., 2]) / (2 * np.pi), np.arccos(np.clip(d[..., 1], -1.0, 1.0)) / np.pi
+
+
+def environment(scene, d):
+    """What a ray along unit ``d`` (n, 3) sees where it leaves the scene:
+    the scene's environment (a colour, 'sky' or 'checker'; PNG images are the
+    core's alone), the background colour where it has none."""
+    env = scene.environment
+    if env is None:
+        env = scene.background
+    if isinstance(env, str) and env == "sky":
+        up = np.minimum(d[..., 1], 1.0)[..., None]
+        return np.where(up >= 0, SKY_HORIZON + (SKY_ZENITH - SKY_HORIZON) * up, SKY_GROUND)
+    if isinstance(env, str) and env == "checker":
+        u, v = equirect_uv(d)
+        cell = np.floor(u * CHECKER_SQUARES[0]) + np.floor(v * CHECKER_SQUARES[1])
+        return np.repeat(np.where(cell % 2 == 0, CHECKER_LIGHT, CHECKER_DARK)[..., None], 3, axis=-1)
+    if isinstance(env, (str, bytes)) or hasattr(env, "__fspath__"):
+        raise ValueError(f"the reference renders no image environments, got {env!r}")
+    return np.broadcast_to(np.asarray(env, dtype=np.float64) * np.ones(3), d.shape).copy()
+
+
+@dataclass
+class Layer:
+    """One transparent pass, per pixel: glass material (-1 where none), NDC z, view depth, unit normal."""
+
+    material: np.ndarray
+    z: np.ndarray
+    depth: np.ndarray
+    normal: np.ndarray
+
+
+def select(pc: Pieces, keep):
+    """The pieces where ``keep``."""
+    return Pieces(*(getattr(pc, f)[keep] for f in Pieces.__dataclass_fields__))
+
+
+def transparent_layer(pc: Pieces, tris: Triangles, width, height):
+    """Rasterise glass pieces: the nearest per pixel, its Phong normal (never flipped) and depth."""
+    n = width * height
+    layer = Layer(np.full(n, -1), np.ones(n), np.full(n, np.inf), np.zeros((n, 3)))
+    piece, lam = rasterise(pc, width, height)
+    pix = np.nonzero(piece >= 0)[0]
+    piece, lam = piece[pix], lam[pix]
+    tri = pc.tri[piece]
+    b = perspective_weights(lam, pc.inv_w[piece], pc.beta[piece])
+    N = np.einsum("ni,nic->nc", b, tris.n[tri])
+    len2 = dot(N, N)
+    good = (len2 > MIN_NORMAL_LENGTH2) & np.isfinite(len2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        N = np.where(good[:, None], N / np.sqrt(np.where(good, len2, 1.0))[:, None], tris.face[tri])
+    layer.material[pix] = tris.material[tri]
+    layer.z[pix] = (lam * pc.z[piece]).sum(1)
+    layer.depth[pix] = (b * tris.view_depth[tri]).sum(1)
+    layer.normal[pix] = N
+    return layer
+
+
+class Screen:
+    """Pixel rays, projection of points to pixels and view depth (transparent.rs ``Screen``)."""
+
+    def __init__(self, view, proj, eye, target, width, height):
+        self.view, self.view_proj = view, proj @ view
+        self.inv = np.linalg.inv(self.view_proj)
+        self.forward = normalize(target - eye)
+        self.width, self.height = width, height
+
+    def ray(self, pix, depth):
+        """Unit direction through each pixel centre, and the point on it at view depth ``depth``."""
+        x, y = pix % self.width, pix // self.width
+        nx = (x + 0.5) / self.width * 2 - 1
+        ny = 1 - (y + 0.5) / self.height * 2
+
+        def unproject(z):
+            c = np.stack([nx, ny, np.full(len(nx), z), np.ones(len(nx))], axis=1) @ self.inv.T
+            return c[:, :3] / c[:, 3:]
+
+        near, far = unproject(-1.0), unproject(1.0)
+        d = normalize(far - near)
+        t = (depth - self.view_depth(near)) / dot(d, self.forward)
+        return d, near + d * t[:, None]
+
+    def view_depth(self, p):
+        return -(p @ self.view[2, :3] + self.view[2, 3])
+
+    def pixel(self, p):
+        """The pixel index each point projects into, and whether it is on screen (in front of the camera)."""
+        c = np.concatenate([p, np.ones((len(p), 1))], axis=1) @ self.view_proj.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = np.floor((c[:, 0] / c[:, 3] + 1) * 0.5 * self.width)
+            y = np.floor((1 - c[:, 1] / c[:, 3]) * 0.5 * self.height)
+        ok = (c[:, 3] > 0) & (x >= 0) & (y >= 0) & (x < self.width) & (y < self.height)
+        return np.where(ok, y * self.width + x, 0).astype(np.int64), ok
+
+
+@dataclass
+class Opaque:
+    colour: np.ndarray  # (H*W, 3) unclamped
+    depth: np.ndarray  # (H*W,) view depth, inf where empty
+
+
+def next_surface(screen, back, front, P, D):
+    """Where a ray inside from ``P`` along ``D`` meets the surface: the back
+    layer's depth at P's pixel if it runs away from the camera, the front's
+    if towards it; the normal of that layer where it lands (else at P's pixel).
+    Returns ``(found, Q, normal)``."""
+    pix, ok = screen.pixel(P)
+    axial = dot(D, screen.forward)
+    away = axial >= 0
+    pick = lambda a, b: np.where(away.reshape((-1,) + (1,) * (a.ndim - 1)), a, b)
+    found = ok & (pick(back.material[pix], front.material[pix]) >= 0)
+    depth = pick(back.depth[pix], front.depth[pix])
+    normal = pick(back.normal[pix], front.normal[pix])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = (depth - screen.view_depth(P)) / np.where(away, np.maximum(axial, MIN_AXIAL), np.minimum(axial, -MIN_AXIAL))
+    d = np.where(np.isfinite(d), np.maximum(d, 0.0), 0.0)
+    Q = P + d[:, None] * D
+    qpix, qok = screen.pixel(Q)
+    qok &= pick(back.material[qpix], front.material[qpix]) >= 0
+    normal = np.where(qok[:, None], pick(back.normal[qpix], front.normal[qpix]), normal)
+    return found, Q, normal
+
+
+def background(scene, screen, opaque: Opaque, P, D):
+    """What a ray leaving at ``P`` along ``D`` sees: the opaque image where it
+    meets the plane of the opaque depth behind P, the environment where there is none."""
+    out = environment(scene, D)
+    pix, ok = screen.pixel(P)
+    behind = opaque.depth[pix]
+    ok &= np.isfinite(behind)
+    gap = behind - screen.view_depth(P)
+    touching = ok & (gap <= 0)
+    out[touching] = opaque.colour[pix[touching]]
+    axial = dot(D, screen.forward)
+    ahead = ok & (gap > 0) & (axial >= MIN_AXIAL)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        H = P + D * (gap / axial)[:, None]
+    hpix, hok = screen.pixel(np.where(ahead[:, None], H, P))
+    hit = ahead & hok & np.isfinite(opaque.depth[hpix])
+    out[hit] = opaque.colour[hpix[hit]]
+    return out
+
+
+def transmitted(scene, screen, back, front, opaque, refraction, model, ior, beta, P, I, N):
+    """The light reaching entry points ``P`` along the refracted view rays (transparent.rs)."""
+    if refraction == "none":
+        D, tir = I, np.zeros(len(I), dtype=bool)
+    else:
+        D, tir = refract(I, N, 1.0 / ior)
+        D = normalize(D)
+    if refraction != "double":
+        found, Q, _ = next_surface(screen, back, front, P, D)
+        d = np.where(found, length(Q - P), 0.0)
+        return np.where(tir[:, None], 0.0, absorption(beta, d) * background(scene, screen, opaque, P, D))
+    out = np.zeros_like(P)
+    live = ~tir
+    travelled = np.zeros(len(P))
+    for _ in range(MAX_INTERNAL_BOUNCES + 1):
+        idx = np.nonzero(live)[0]
+        if len(idx) == 0:
+            break
+        found, Q, normal = next_surface(screen, back, front, P[idx], D[idx])
+        # No surface to leave by (an open mesh): straight on.
+        lost = idx[~found]
+        out[lost] = absorption(beta[lost], travelled[lost]) * background(scene, screen, opaque, P[lost], D[lost])
+        live[lost] = False
+        idx, Q, normal = idx[found], Q[found], normal[found]
+        travelled[idx] += length(Q - P[idx])
+        P[idx] = Q
+        inside = np.where((dot(normal, D[idx]) > 0)[:, None], -normal, normal)
+        T, exit_tir = refract(D[idx], inside, ior[idx])
+        leave = idx[~exit_tir]
+        _, t = fresnel(model, -dot(inside[~exit_tir], D[leave]), ior[leave], 1.0)
+        seen = background(scene, screen, opaque, P[leave], normalize(T[~exit_tir]))
+        out[leave] = t[:, None] * absorption(beta[leave], travelled[leave]) * seen
+        live[leave] = False
+        D[idx[exit_tir]] = mirror(D[idx[exit_tir]], inside[exit_tir])
+    return out
+
+
+def draw_transparent(scene, table, tris, pc, glass_tri, screen, opaque, opaque_z, refraction, width, height):
+    """The transparent passes over the opaque image: the colour (n, 3) at each pixel ``pix`` where glass is nearest."""
+    back = transparent_layer(select(pc, glass_tri[pc.tri] & ~pc.front), tris, width, height)
+    front = transparent_layer(select(pc, glass_tri[pc.tri] & pc.front), tris, width, height)
+    pix = np.nonzero((front.material >= 0) & (front.z < opaque_z))[0]
+    m = front.material[pix]
+    ior = np.array([table[k].ior if table[k].transparent else (1.0,) * 3 for k in range(len(table))], dtype=np.float64)[m]
+    beta = np.array([table[k].absorption if table[k].transparent else (0.0,) * 3 for k in range(len(table))], dtype=np.float64)[m]
+    model = np.array([table[k].fresnel or "exact" for k in range(len(table))])[m]
+    I, P = screen.ray(pix, front.depth[pix])
+    N = front.normal[pix]
+    N = np.where((dot(N, I) < 0)[:, None], N, -N)
+    cos_i = -dot(N, I)
+    reflected = environment(scene, mirror(I, N))
+    out = np.zeros((len(pix), 3))
+    for k in range(3):
+        R = np.empty(len(pix))
+        T = np.empty(len(pix))
+        for name in ("exact", "schlick"):
+            s = model == name
+            R[s], T[s] = fresnel(name, cos_i[s], 1.0, ior[s, k])
+        seen = np.zeros((len(pix), 3))
+        for name in ("exact", "schlick"):
+            s = np.nonzero(model == name)[0]
+            seen[s] = transmitted(scene, screen, back, front, opaque, refraction, name, ior[s, k], beta[s], P[s].copy(), I[s], N[s].copy())
+        out[:, k] = R * reflected[:, k] + T * seen[:, k]
+    return pix, np.where(np.isfinite(out), out, 0.0)

@@ -1,0 +1,300 @@
+//! The transparent passes (SPEC.md 'Refraction', docs/refraction.md). After
+//! the opaque pass, transparent triangles are rasterised twice with the one
+//! span walker: back faces into one layer (depth and normal of the exit
+//! surface), front faces into another (the entry surface). Then at each pixel
+//! where the entry surface is nearest, the view ray is refracted at the entry,
+//! its path inside estimated from the two depths, refracted again at the exit
+//! (total internal reflection there bounces inside, at most
+//! `MAX_INTERNAL_BOUNCES` times), attenuated by `exp(-beta d)` and added to
+//! the Fresnel-weighted reflection of the environment. What the leaving ray
+//! sees is looked up in the opaque pass's image where it lands on screen, in
+//! the environment otherwise. Nothing here runs for a scene without glass.
+
+use crate::camera::Camera;
+use crate::environment::Environment;
+use crate::raster::scan::{quantise, Band, Fragment, PixelShader, Shaded};
+use crate::raster::setup::Setup;
+use crate::refraction::{absorption, fresnel, reflect, refract, Glass, OUTSIDE_IOR};
+use crate::shade::{pixel_normal, Triangle};
+use glam::{DMat4, DVec4, Vec3};
+use rayon::prelude::*;
+
+/// Total internal reflections followed inside a medium before the path is
+/// given up (its light counted as absorbed).
+pub const MAX_INTERNAL_BOUNCES: usize = 2;
+
+/// Which interfaces bend the view ray (the speed/accuracy study compares them).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Refraction {
+    /// Nothing bends: the background straight behind, weighted by the entry's
+    /// Fresnel transmittance and the absorption along the straight path.
+    None,
+    /// Refracted at the entry surface only; the ray then goes straight on.
+    Single,
+    /// Refracted at entry and exit, with total internal reflection (the default).
+    Double,
+}
+
+impl Refraction {
+    pub fn name(self) -> &'static str {
+        match self {
+            Refraction::None => "none",
+            Refraction::Single => "single",
+            Refraction::Double => "double",
+        }
+    }
+}
+
+/// One transparent pass's per-pixel record: nearest depth (NDC, for the
+/// test), unit world normal, view depth, and the index of the glass drawn
+/// (-1 where none). The 8-bit colour the span walker writes is not read.
+pub struct Layer {
+    zbuf: Vec<f32>,
+    normal: Vec<f32>,
+    depth: Vec<f32>,
+    glass: Vec<i64>,
+    unused_rgb: Vec<u8>,
+}
+
+impl Layer {
+    pub fn new(pixels: usize) -> Layer {
+        Layer { zbuf: vec![1.0; pixels], normal: vec![0.0; 3 * pixels], depth: vec![f32::INFINITY; pixels], glass: vec![-1; pixels], unused_rgb: vec![0; 3 * pixels] }
+    }
+
+    /// The layer as bands of `band_rows` rows, for the span walker.
+    pub fn bands(&mut self, width: usize, band_rows: usize) -> Vec<Band<'_>> {
+        let rows = band_rows * width;
+        let mut normal = self.normal.chunks_mut(3 * rows);
+        let mut depth = self.depth.chunks_mut(rows);
+        let mut glass = self.glass.chunks_mut(rows);
+        self.unused_rgb
+            .chunks_mut(3 * rows)
+            .zip(self.zbuf.chunks_mut(rows))
+            .enumerate()
+            .map(|(i, (rgb, zbuf))| Band { y0: i * band_rows, rows: zbuf.len() / width, width, rgb, zbuf, linear: normal.next(), depth: depth.next(), ids: glass.next() })
+            .collect()
+    }
+
+    /// The glass drawn at pixel `i`, its unit normal and view depth.
+    #[inline]
+    fn at(&self, i: usize) -> Option<(i64, Vec3, f32)> {
+        let g = self.glass[i];
+        (g >= 0).then(|| (g, Vec3::from_slice(&self.normal[3 * i..3 * i + 3]), self.depth[i]))
+    }
+}
+
+/// A transparent triangle as its pass draws it: the id the span walker
+/// records is the index of its glass in the scene's table.
+pub struct Surface<'a> {
+    pub tri: &'a Triangle,
+    pub glass: i64,
+}
+
+impl Shaded for Surface<'_> {
+    #[inline(always)]
+    fn setup(&self) -> &Setup {
+        &self.tri.setup
+    }
+    #[inline(always)]
+    fn id(&self) -> i64 {
+        self.glass
+    }
+}
+
+/// Writes the interpolated unit normal where the colour would go.
+pub struct NormalShader;
+
+impl PixelShader<Surface<'_>> for NormalShader {
+    #[inline(always)]
+    fn shade(&self, s: &Surface, b: [f32; 3], _: &Fragment) -> (Vec3, Vec3) {
+        let n = pixel_normal(s.tri, b);
+        (n, n)
+    }
+}
+
+/// Pixel rays, projection to pixels and view depth, for one camera and image.
+struct Screen {
+    view_proj: DMat4,
+    inv_view_proj: DMat4,
+    view: DMat4,
+    forward: Vec3,
+    width: usize,
+    height: usize,
+}
+
+impl Screen {
+    fn new(camera: &Camera, width: usize, height: usize) -> Screen {
+        let view = camera.view();
+        let view_proj = camera.projection_matrix(width as f64 / height as f64) * view;
+        let forward = (camera.target - camera.eye).normalize().as_vec3();
+        Screen { view_proj, inv_view_proj: view_proj.inverse(), view, forward, width, height }
+    }
+
+    /// The unit direction of the ray through pixel (x, y)'s centre, and the
+    /// world point on it at view depth `depth`.
+    fn ray(&self, x: usize, y: usize, depth: f32) -> (Vec3, Vec3) {
+        let nx = (x as f64 + 0.5) / self.width as f64 * 2.0 - 1.0;
+        let ny = 1.0 - (y as f64 + 0.5) / self.height as f64 * 2.0;
+        let unproject = |z: f64| {
+            let p = self.inv_view_proj * DVec4::new(nx, ny, z, 1.0);
+            p.truncate() / p.w
+        };
+        let (near, far) = (unproject(-1.0), unproject(1.0));
+        let dir = (far - near).normalize();
+        let near_depth = -(self.view * near.extend(1.0)).z;
+        let t = (depth as f64 - near_depth) / dir.dot(self.forward.as_dvec3());
+        (dir.as_vec3(), (near + dir * t).as_vec3())
+    }
+
+    fn view_depth(&self, p: Vec3) -> f32 {
+        -(self.view * p.as_dvec3().extend(1.0)).z as f32
+    }
+
+    /// The pixel whose area `p` projects into, if it is on screen and in front of the camera.
+    fn pixel(&self, p: Vec3) -> Option<usize> {
+        let c = self.view_proj * p.as_dvec3().extend(1.0);
+        if !(c.w > 0.0) {
+            return None;
+        }
+        let x = ((c.x / c.w + 1.0) * 0.5 * self.width as f64).floor();
+        let y = ((1.0 - c.y / c.w) * 0.5 * self.height as f64).floor();
+        (x >= 0.0 && y >= 0.0 && x < self.width as f64 && y < self.height as f64).then(|| y as usize * self.width + x as usize)
+    }
+}
+
+/// Everything the per-pixel resolve reads.
+pub struct Resolve<'a> {
+    pub camera: &'a Camera,
+    pub environment: &'a Environment,
+    /// Per scene material (items' tables one after another), its glass.
+    pub glasses: &'a [Option<Glass>],
+    pub refraction: Refraction,
+    pub back: &'a Layer,
+    pub front: &'a Layer,
+    /// The opaque pass: unclamped colour, NDC depth and view depth per pixel.
+    pub opaque_colour: &'a [f32],
+    pub opaque_z: &'a [f32],
+    pub opaque_depth: &'a [f32],
+}
+
+/// Smallest `|dot(direction, forward)|` used to turn a depth difference into a distance.
+const MIN_AXIAL: f32 = 1e-3;
+
+impl Resolve<'_> {
+    /// Draw the transparent surfaces over the opaque image: `rgb` and
+    /// `linear` of a `width` x `height` frame.
+    pub fn draw(&self, width: usize, height: usize, rgb: &mut [u8], linear: &mut [f32]) {
+        let screen = Screen::new(self.camera, width, height);
+        rgb.par_chunks_mut(3 * width).zip(linear.par_chunks_mut(3 * width)).enumerate().for_each(|(y, (rgb, linear))| {
+            for x in 0..width {
+                let i = y * width + x;
+                let Some((g, n, depth)) = self.front.at(i) else { continue };
+                if !(self.front.zbuf[i] < self.opaque_z[i]) {
+                    continue;
+                }
+                let Some(glass) = self.glasses[g as usize] else { continue };
+                let c = self.pixel(&screen, &glass, x, y, n, depth);
+                let c = if c.is_finite() { c } else { Vec3::ZERO };
+                linear[3 * x..3 * x + 3].copy_from_slice(&c.to_array());
+                for k in 0..3 {
+                    rgb[3 * x + k] = quantise(c[k]);
+                }
+            }
+        });
+    }
+
+    /// The colour of the entry surface at pixel (x, y): normal `n`, view depth `depth`.
+    fn pixel(&self, screen: &Screen, glass: &Glass, x: usize, y: usize, n: Vec3, depth: f32) -> Vec3 {
+        let (i, p) = screen.ray(x, y, depth);
+        let n = if n.dot(i) < 0.0 { n } else { -n };
+        let cos_i = -n.dot(i);
+        let reflected = self.environment.lookup(reflect(i, n));
+        let mut out = Vec3::ZERO;
+        let channels: &[usize] = if glass.dispersive() { &[0, 1, 2] } else { &[0] };
+        for &k in channels {
+            let ior = glass.ior[k];
+            let (r, t) = fresnel(glass.fresnel, cos_i, OUTSIDE_IOR, ior);
+            let seen = r * reflected + t * self.transmitted(screen, glass, ior, p, i, n);
+            if channels.len() == 1 {
+                out = seen;
+            } else {
+                out[k] = seen[k];
+            }
+        }
+        out
+    }
+
+    /// The light that reaches the entry point `p` along the refracted ray of
+    /// view direction `i` (entry normal `n`), in a medium of index `ior`.
+    fn transmitted(&self, screen: &Screen, glass: &Glass, ior: f32, p: Vec3, i: Vec3, n: Vec3) -> Vec3 {
+        let dir = match self.refraction {
+            Refraction::None => i,
+            Refraction::Single | Refraction::Double => match refract(i, n, OUTSIDE_IOR / ior) {
+                Some(t) => t.normalize(),
+                None => return Vec3::ZERO,
+            },
+        };
+        if self.refraction != Refraction::Double {
+            let d = self.next_surface(screen, p, dir).map_or(0.0, |(q, _)| (q - p).length());
+            return absorption(glass.absorption, d) * self.background(screen, p, dir);
+        }
+        let (mut p, mut dir, mut travelled) = (p, dir, 0.0);
+        for _ in 0..=MAX_INTERNAL_BOUNCES {
+            let Some((q, normal)) = self.next_surface(screen, p, dir) else {
+                // No surface to leave by (an open mesh): the ray goes straight on.
+                return absorption(glass.absorption, travelled) * self.background(screen, p, dir);
+            };
+            travelled += (q - p).length();
+            p = q;
+            let inside = if normal.dot(dir) > 0.0 { -normal } else { normal };
+            match refract(dir, inside, ior / OUTSIDE_IOR) {
+                Some(out) => {
+                    let (_, t) = fresnel(glass.fresnel, -inside.dot(dir), ior, OUTSIDE_IOR);
+                    return t * absorption(glass.absorption, travelled) * self.background(screen, p, out.normalize());
+                }
+                None => dir = reflect(dir, inside),
+            }
+        }
+        Vec3::ZERO
+    }
+
+    /// Where a ray inside the medium from `p` along `dir` meets its surface,
+    /// estimated in screen space: the back layer's depth at `p`'s pixel if it
+    /// runs away from the camera, the front layer's if towards it; the normal
+    /// is that layer's where the point lands (or at `p`'s pixel).
+    fn next_surface(&self, screen: &Screen, p: Vec3, dir: Vec3) -> Option<(Vec3, Vec3)> {
+        let pix = screen.pixel(p)?;
+        let axial = dir.dot(screen.forward);
+        let layer = if axial >= 0.0 { self.back } else { self.front };
+        let (_, normal, depth) = layer.at(pix)?;
+        let d = (depth - screen.view_depth(p)) / if axial >= 0.0 { axial.max(MIN_AXIAL) } else { axial.min(-MIN_AXIAL) };
+        let d = if d.is_finite() { d.max(0.0) } else { 0.0 };
+        let q = p + d * dir;
+        let normal = screen.pixel(q).and_then(|j| layer.at(j)).map_or(normal, |(_, n, _)| n);
+        Some((q, normal))
+    }
+
+    /// What a ray leaving the medium at `p` along `dir` sees: the opaque
+    /// image where it meets the plane of the opaque depth behind `p`
+    /// (docs/refraction.md), the environment where there is none.
+    fn background(&self, screen: &Screen, p: Vec3, dir: Vec3) -> Vec3 {
+        let colour = |j: usize| Vec3::from_slice(&self.opaque_colour[3 * j..3 * j + 3]);
+        let Some(pix) = screen.pixel(p) else { return self.environment.lookup(dir) };
+        let behind = self.opaque_depth[pix];
+        if !behind.is_finite() {
+            return self.environment.lookup(dir);
+        }
+        let gap = behind - screen.view_depth(p);
+        if gap <= 0.0 {
+            return colour(pix);
+        }
+        let axial = dir.dot(screen.forward);
+        if axial < MIN_AXIAL {
+            return self.environment.lookup(dir);
+        }
+        match screen.pixel(p + dir * (gap / axial)) {
+            Some(j) if self.opaque_depth[j].is_finite() => colour(j),
+            _ => self.environment.lookup(dir),
+        }
+    }
+}
