@@ -177,6 +177,9 @@ pub struct Resolve<'a> {
     pub opaque_depth: &'a [f32],
 }
 
+/// How many times `next_surface` looks its estimate up again.
+pub const REFINE_STEPS: usize = 3;
+
 /// Smallest `|dot(direction, forward)|` used to turn a depth difference into a distance.
 const MIN_AXIAL: f32 = 1e-3;
 
@@ -266,11 +269,21 @@ impl Resolve<'_> {
         let pix = screen.pixel(p)?;
         let axial = dir.dot(screen.forward);
         let layer = if axial >= 0.0 { self.back } else { self.front };
-        let (_, normal, depth) = layer.at(pix)?;
-        let d = (depth - screen.view_depth(p)) / if axial >= 0.0 { axial.max(MIN_AXIAL) } else { axial.min(-MIN_AXIAL) };
-        let d = if d.is_finite() { d.max(0.0) } else { 0.0 };
-        let q = p + d * dir;
-        let normal = screen.pixel(q).and_then(|j| layer.at(j)).map_or(normal, |(_, n, _)| n);
+        let (_, mut normal, mut depth) = layer.at(pix)?;
+        let axial = if axial >= 0.0 { axial.max(MIN_AXIAL) } else { axial.min(-MIN_AXIAL) };
+        let start = screen.view_depth(p);
+        let mut q = p;
+        // The distance along `dir` to the layer's depth, looked up again where
+        // the estimate lands: a fixed-point search for the ray's crossing of
+        // the layer, seen as a height field over the screen.
+        for _ in 0..=REFINE_STEPS {
+            let d = (depth - start) / axial;
+            q = p + if d.is_finite() { d.max(0.0) } else { 0.0 } * dir;
+            match screen.pixel(q).and_then(|j| layer.at(j)) {
+                Some((_, n, z)) => (normal, depth) = (n, z),
+                None => break,
+            }
+        }
         Some((q, normal))
     }
 

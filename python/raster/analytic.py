@@ -4,7 +4,10 @@ A pinhole model built from the camera's public parameters (``rays``,
 ``project``) casts the ray through every pixel centre; ``hit_unit_sphere``
 and ``hit_torus`` intersect it with the exact sphere or torus (not a mesh);
 ``exact_image`` lights that point and its exact normal with SPEC.md's
-equations, through :mod:`raster.reference`'s lighting functions, unclamped.
+equations, through :mod:`raster.reference`'s lighting functions, unclamped;
+``exact_glass_sphere`` traces the two refractions through a transparent
+sphere exactly (SPEC.md 'Refraction'), the truth the transparent passes'
+screen-space estimate is measured against.
 Nothing here reads either renderer's internals, so the tests and the
 benchmark (``raster.bench``) can hold both renderers to it.
 
@@ -27,6 +30,7 @@ from . import _raster, reference
 
 __all__ = [
     "basis",
+    "exact_glass_sphere",
     "exact_image",
     "hit_torus",
     "hit_unit_sphere",
@@ -197,4 +201,42 @@ def exact_image(
     surface = reference.surface([material], np.zeros(len(P), dtype=np.int64))
     out = np.full((width * height, 3), np.nan)
     out[hit] = reference.shade(scene, surface, specular, P, N, V)
+    return out.reshape(height, width, 3)
+
+
+# ------------------------------------------------------------- glass sphere
+
+
+def exact_glass_sphere(scene: _raster.Scene, camera: _raster.Camera, width: int, height: int, material: _raster.Material) -> Array:
+    """The exact unclamped colour (H, W, 3) of a transparent unit sphere at the origin,
+    NaN where the ray misses it: the Fresnel-weighted reflection of the environment plus the
+    light refracted in at the exact entry point, carried along the exact chord (absorbed by
+    ``exp(-beta d)``), and refracted out at the exact exit point into the environment, one ray
+    per colour channel. A sphere has no total internal reflection on this path (the exit
+    angle equals the entry angle), and, as in the renderers, the Fresnel-reflected part at the
+    exit is not followed. The environment is :func:`raster.reference.environment`'s."""
+    origin, direction = rays(camera, width, height)
+    o = np.broadcast_to(origin, direction.shape).reshape(-1, 3)
+    d = direction.reshape(-1, 3)
+    p1 = hit_unit_sphere(o, d)
+    hit = np.isfinite(p1).all(-1)
+    p1, d = p1[hit], d[hit]
+    n1 = unit(p1)
+    cos_i = -(n1 * d).sum(-1)
+    reflected = reference.environment(scene, reference.mirror(d, n1))
+    out = np.full((len(o), 3), np.nan)
+    colour = np.zeros((len(d), 3))
+    for k in range(3):
+        n = float(material.ior[k])
+        r, t = reference.fresnel(material.fresnel, cos_i, 1.0, n)
+        inside, _ = reference.refract(d, n1, np.full(len(d), 1.0 / n))
+        inside = unit(inside)
+        chord = -2.0 * (p1 * inside).sum(-1)  # |p1 + s inside| = 1 at the exit
+        p2 = p1 + chord[:, None] * inside
+        n2 = -unit(p2)  # facing the inside, where the ray comes from
+        leaving, _ = reference.refract(inside, n2, np.full(len(d), n))
+        _, t2 = reference.fresnel(material.fresnel, -(n2 * inside).sum(-1), n, 1.0)
+        seen = reference.environment(scene, unit(leaving))
+        colour[:, k] = r * reflected[:, k] + t * t2 * np.exp(-material.absorption[k] * chord) * seen[:, k]
+    out[hit] = colour
     return out.reshape(height, width, 3)

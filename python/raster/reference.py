@@ -728,6 +728,8 @@ def shade_phong(scene, tris, table, model, t, flip, b, eye, target, local_viewer
 
 # transparent.rs: total internal reflections followed inside before a path is given up.
 MAX_INTERNAL_BOUNCES = 2
+# transparent.rs: how many times next_surface looks its estimate up again.
+REFINE_STEPS = 3
 # transparent.rs: the smallest |dot(direction, forward)| a depth difference is divided by.
 MIN_AXIAL = 1e-3
 # environment.rs: the procedural sky and checker.
@@ -896,23 +898,31 @@ class Opaque:
 
 def next_surface(screen, back, front, P, D):
     """Where a ray inside from ``P`` along ``D`` meets the surface: the back
-    layer's depth at P's pixel if it runs away from the camera, the front's
-    if towards it; the normal of that layer where it lands (else at P's pixel).
+    layer if it runs away from the camera, the front one if towards it; the
+    distance along D to that layer's depth at P's pixel, then to its depth
+    where that estimate lands, ``REFINE_STEPS`` times more (stopping where it
+    leaves the layer); the normal is the layer's at the last pixel looked up.
     Returns ``(found, Q, normal)``."""
     pix, ok = screen.pixel(P)
-    axial = dot(D, screen.forward)
-    away = axial >= 0
+    away = dot(D, screen.forward) >= 0
     pick = lambda a, b: np.where(away.reshape((-1,) + (1,) * (a.ndim - 1)), a, b)
     found = ok & (pick(back.material[pix], front.material[pix]) >= 0)
     depth = pick(back.depth[pix], front.depth[pix])
     normal = pick(back.normal[pix], front.normal[pix])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        d = (depth - screen.view_depth(P)) / np.where(away, np.maximum(axial, MIN_AXIAL), np.minimum(axial, -MIN_AXIAL))
-    d = np.where(np.isfinite(d), np.maximum(d, 0.0), 0.0)
-    Q = P + d[:, None] * D
-    qpix, qok = screen.pixel(Q)
-    qok &= pick(back.material[qpix], front.material[qpix]) >= 0
-    normal = np.where(qok[:, None], pick(back.normal[qpix], front.normal[qpix]), normal)
+    axial = dot(D, screen.forward)
+    axial = np.where(away, np.maximum(axial, MIN_AXIAL), np.minimum(axial, -MIN_AXIAL))
+    start = screen.view_depth(P)
+    Q = P.copy()
+    going = found.copy()
+    for _ in range(REFINE_STEPS + 1):
+        with np.errstate(invalid="ignore"):
+            d = (depth - start) / axial
+        d = np.where(np.isfinite(d), np.maximum(d, 0.0), 0.0)
+        Q = np.where(going[:, None], P + d[:, None] * D, Q)
+        qpix, qok = screen.pixel(Q)
+        going &= qok & (pick(back.material[qpix], front.material[qpix]) >= 0)
+        depth = np.where(going, pick(back.depth[qpix], front.depth[qpix]), depth)
+        normal = np.where(going[:, None], pick(back.normal[qpix], front.normal[qpix]), normal)
     return found, Q, normal
 
 
