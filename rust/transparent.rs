@@ -177,8 +177,10 @@ pub struct Resolve<'a> {
     pub opaque_depth: &'a [f32],
 }
 
-/// How many times `next_surface` looks its estimate up again.
+/// Refinement steps of `next_surface`'s search for where a ray meets a layer.
 pub const REFINE_STEPS: usize = 3;
+/// Times `next_surface` halves its first guess while it lands off the layer.
+pub const GUESS_HALVINGS: usize = 4;
 
 /// Smallest `|dot(direction, forward)|` used to turn a depth difference into a distance.
 const MIN_AXIAL: f32 = 1e-3;
@@ -262,29 +264,54 @@ impl Resolve<'_> {
     }
 
     /// Where a ray inside the medium from `p` along `dir` meets its surface,
-    /// estimated in screen space: the back layer's depth at `p`'s pixel if it
-    /// runs away from the camera, the front layer's if towards it; the normal
-    /// is that layer's where the point lands (or at `p`'s pixel).
+    /// estimated in screen space, and the surface's normal there: the back
+    /// layer if the ray runs away from the camera, the front layer if towards
+    /// it, seen as a height field of view depth over the screen. The crossing
+    /// solves `g(s) = depth(p + s dir) - layer depth at its pixel = 0`: first
+    /// guess the distance to the layer's depth at `p`'s pixel (halved while it
+    /// lands off the layer), then up to `REFINE_STEPS` steps, each the better
+    /// of a secant step (from `s = 0` at first: exact, up to the pixel
+    /// sampling, for a planar surface) and a fixed-point step, while `|g|` shrinks.
     fn next_surface(&self, screen: &Screen, p: Vec3, dir: Vec3) -> Option<(Vec3, Vec3)> {
         let pix = screen.pixel(p)?;
         let axial = dir.dot(screen.forward);
         let layer = if axial >= 0.0 { self.back } else { self.front };
-        let (_, mut normal, mut depth) = layer.at(pix)?;
+        let (_, normal, depth) = layer.at(pix)?;
         let axial = if axial >= 0.0 { axial.max(MIN_AXIAL) } else { axial.min(-MIN_AXIAL) };
         let start = screen.view_depth(p);
-        let mut q = p;
-        // The distance along `dir` to the layer's depth, looked up again where
-        // the estimate lands: a fixed-point search for the ray's crossing of
-        // the layer, seen as a height field over the screen.
-        for _ in 0..=REFINE_STEPS {
-            let d = (depth - start) / axial;
-            q = p + if d.is_finite() { d.max(0.0) } else { 0.0 } * dir;
-            match screen.pixel(q).and_then(|j| layer.at(j)) {
-                Some((_, n, z)) => (normal, depth) = (n, z),
-                None => break,
+        let g = |s: f32| screen.pixel(p + s * dir).and_then(|j| layer.at(j)).map(|(_, n, z)| (start + s * axial - z, n));
+        let (mut sa, mut ga) = (0.0, start - depth);
+        let guess = (depth - start) / axial;
+        let mut sb = if guess.is_finite() { guess.max(0.0) } else { 0.0 };
+        let mut found = g(sb);
+        for _ in 0..GUESS_HALVINGS {
+            if found.is_some() {
+                break;
             }
+            sb *= 0.5;
+            found = g(sb);
         }
-        Some((q, normal))
+        let Some((mut gb, mut nb)) = found else { return Some((p, normal)) };
+        for _ in 0..REFINE_STEPS {
+            if gb == 0.0 {
+                break;
+            }
+            // The secant step, and the fixed-point step (to the layer's depth
+            // where the estimate lands); the one nearer the crossing is kept.
+            let secant = if gb != ga { sb - gb * (sb - sa) / (gb - ga) } else { f32::NAN };
+            let fixed = sb - gb / axial;
+            let try_step = |s: f32| (s.is_finite() && s >= 0.0).then(|| g(s).map(|(gs, ns)| (s, gs, ns))).flatten();
+            let best = match (try_step(secant), try_step(fixed)) {
+                (Some(a), Some(b)) => Some(if a.1.abs() <= b.1.abs() { a } else { b }),
+                (a, b) => a.or(b),
+            };
+            let Some((sc, gc, nc)) = best else { break };
+            if gc.abs() >= gb.abs() {
+                break;
+            }
+            (sa, ga, sb, gb, nb) = (sb, gb, sc, gc, nc);
+        }
+        Some((p + sb * dir, nb))
     }
 
     /// What a ray leaving the medium at `p` along `dir` sees: the opaque

@@ -15,6 +15,7 @@ implementation of the same pipeline, for checking.
 """
 
 from ._raster import (
+    IOR_PRESETS,
     Camera,
     DirectionalLight,
     Frame,
@@ -32,6 +33,7 @@ from .scene import Scene
 __version__ = "0.1.0"
 
 __all__ = [
+    "IOR_PRESETS",
     "Camera",
     "DirectionalLight",
     "Frame",

@@ -37,6 +37,38 @@ class Material:
     def shininess(self) -> float: ...
     @property
     def name(self) -> str: ...
+    @staticmethod
+    def glass(
+        ior: Union[float, Sequence[float], Literal["air", "water", "crown", "heavy_crown"]] = "crown",
+        absorption: Colour = 0.0,
+        cauchy: Optional[tuple[float, float]] = None,
+        fresnel: Literal["exact", "schlick"] = "exact",
+        name: str = "glass",
+    ) -> Material:
+        """A transparent material (SPEC.md 'Refraction'), drawn by the refraction passes, not lit.
+
+        ``ior``: the index of refraction, one number, one per channel (r, g, b) for
+        dispersion, or a preset of ``IOR_PRESETS`` (air 1.00029, water 1.33, crown
+        1.52, heavy_crown 1.65). ``cauchy=(A, B)`` instead: ``n = A + B / lambda^2``
+        at 0.65, 0.55 and 0.45 um (B >= 0, in um^2). ``absorption``: beta per channel,
+        per unit of scene distance (transmittance ``exp(-beta d)``). ``fresnel``: the
+        exact equations for unpolarised light, or Schlick's approximation. Raises
+        ValueError for an index <= 0, a negative absorption or anything non-finite."""
+    @property
+    def transparent(self) -> bool:
+        """Whether the material is transparent (made by ``glass`` or an MTL with d < 1, Tr > 0 or illum 4/6/7)."""
+    @property
+    def ior(self) -> Optional[tuple[float, float, float]]:
+        """The index of refraction per channel; None for an opaque material."""
+    @property
+    def absorption(self) -> Optional[tuple[float, float, float]]:
+        """Beta per channel, per unit of scene distance; None for an opaque material."""
+    @property
+    def fresnel(self) -> Optional[Literal["exact", "schlick"]]:
+        """The Fresnel model; None for an opaque material."""
+
+IOR_PRESETS: dict[str, float]
+"""The indices of refraction SPEC.md quotes: air, water, crown, heavy_crown."""
 
 class Light:
     """The base of the three light types: each light's own ambient, diffuse and specular colours."""
@@ -208,7 +240,13 @@ class Camera:
 class Scene:
     """Meshes with materials, lights, a global ambient light and a background colour."""
 
-    def __init__(self, lights: Sequence[Light] = ..., ambient: Colour = 0.2, background: Colour = 0.0) -> None: ...
+    def __init__(
+        self, lights: Sequence[Light] = ..., ambient: Colour = 0.2, background: Colour = 0.0, environment: Union[None, Colour, StrPath] = None
+    ) -> None:
+        """``environment`` is what reflected and refracted rays of transparent meshes see: a
+        colour, ``"sky"`` or ``"checker"`` (procedural), or the path of an equirectangular
+        PNG (texels as given, linear); None: the background colour. A PNG that cannot be read
+        raises FileNotFoundError or OSError naming the file."""
     def add(self, mesh: Mesh, material: Optional[Material] = None) -> None: ...
     def add_light(self, light: Light) -> None: ...
     @property
@@ -219,6 +257,9 @@ class Scene:
     def ambient(self) -> tuple[float, float, float]: ...
     @property
     def background(self) -> tuple[float, float, float]: ...
+    @property
+    def environment(self) -> Union[None, Colour, StrPath]:
+        """The environment as given to the constructor."""
     def render(
         self,
         camera: Camera,
@@ -236,7 +277,11 @@ class Scene:
         tolerance: float = 1.0,
         error_bounds: bool = False,
         dry_run: bool = False,
-    ) -> Frame: ...
+        refraction: Literal["none", "single", "double"] = "double",
+    ) -> Frame:
+        """``refraction``: how transparent meshes bend rays: at entry and exit (the default),
+        at the entry surface only, or not at all (docs/refraction.md). ``depth`` and ``ids``
+        report the opaque surfaces; transparent ones are drawn over ``rgb`` and ``linear``."""
 
 class Frame:
     """A rendered image; ``np.asarray(frame)`` is ``frame.rgb``."""

@@ -19,7 +19,7 @@ from typing import Callable, NoReturn, Optional, Sequence
 
 import numpy as np
 
-from . import Camera, DirectionalLight, Light, Material, Mesh, ObjError, PointLight, Scene, SpotLight, write_png
+from . import IOR_PRESETS, Camera, DirectionalLight, Light, Material, Mesh, ObjError, PointLight, Scene, SpotLight, write_png
 from .demo import render_demo
 
 SUBCOMMANDS = ("render", "demo", "bench")
@@ -39,6 +39,7 @@ examples:
   raster bunny.obj -o bunny.png --shading gouraud --size 800x600
   raster teapot.obj -o t.png --light point:200,300,300 --light directional:0,-1,0:0.2,0.2,0.3
   raster model.obj -o m.png --ortho --eye 0,0,10 --color 0.8,0.3,0.2 --shininess 100
+  raster sphere.obj -o glass.png --material glass --ior water --environment sky
 """
 
 
@@ -144,6 +145,11 @@ def add_render_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--color", type=str, help="replace the file's materials by one of this diffuse colour (R,G,B or #rrggbb)")
     p.add_argument("--shininess", type=float, help="replace the file's materials by one of this glossiness p")
     p.add_argument("--background", type=str, default="0,0,0", help="background colour R,G,B or #rrggbb (default: black)")
+    p.add_argument("--material", choices=("file", "glass"), default="file", help="glass: draw the mesh as a transparent material that refracts (default: the file's materials)")
+    p.add_argument("--ior", type=str, help="glass's index of refraction: a number, R,G,B (dispersion) or a preset: " + ", ".join(IOR_PRESETS) + " (default: crown)")
+    p.add_argument("--absorption", type=str, default="0", help="glass's absorption beta per unit of scene distance, one number or R,G,B (default: 0)")
+    p.add_argument("--environment", type=str, help="what reflected and refracted rays see: a colour R,G,B or #rrggbb, sky, checker, or an equirectangular PNG (default: the background)")
+    p.add_argument("--refraction", choices=("none", "single", "double"), default="double", help="interfaces that bend rays through transparent meshes (default: double)")
     p.add_argument("--two-sided", action="store_true", help="light back faces with their flipped normals")
     p.add_argument("--cull", action="store_true", help="cull back faces")
     p.add_argument("--crease", type=float, help="split averaged normals at this angle in degrees")
@@ -197,6 +203,35 @@ def bench_module():
     return bench
 
 
+def numbers(text: str, what: str) -> float | tuple[float, ...]:
+    """One number, or three comma-separated numbers."""
+    return floats(text, 1, what)[0] if "," not in text else floats(text, 3, what)
+
+
+def glass_material(args: argparse.Namespace) -> Optional[Material]:
+    """The transparent material --material glass asks for (None without it)."""
+    if args.material != "glass":
+        if args.ior is not None or args.absorption != "0":
+            raise UsageError("--ior and --absorption need --material glass")
+        return None
+    ior: object = "crown" if args.ior is None else args.ior
+    if args.ior is not None and args.ior not in IOR_PRESETS:
+        try:
+            ior = numbers(args.ior, "--ior")
+        except UsageError:
+            raise UsageError(f"--ior must be a number, R,G,B or one of {', '.join(IOR_PRESETS)}, got {args.ior!r}") from None
+    return Material.glass(ior=ior, absorption=numbers(args.absorption, "--absorption"))
+
+
+def environment(text: Optional[str]) -> object:
+    """--environment: None, a colour, 'sky', 'checker' or a PNG path."""
+    if text is None or text in ("sky", "checker"):
+        return text
+    if text.startswith("#") or "," in text:
+        return colour(text)
+    return Path(text)
+
+
 def camera_for(mesh: Mesh, args: argparse.Namespace, aspect: float) -> Camera:
     """The camera the flags ask for: framed automatically unless --eye is given."""
     fitted = Camera.fit(mesh, fov=args.fov, orthographic=args.ortho, aspect=aspect)
@@ -220,12 +255,14 @@ def run_render(args: argparse.Namespace) -> None:
     for warning in caught:
         print(f"raster: warning: {warning.message}", file=sys.stderr)
     camera = camera_for(mesh, args, w / h)
-    scene = Scene(ambient=colour(args.ambient), background=colour(args.background))
+    scene = Scene(ambient=colour(args.ambient), background=colour(args.background), environment=environment(args.environment))
     for light in args.light or []:
         scene.add_light(parse_light(light))
     if not args.light:
         scene.add_light(key_light(camera))
-    material: Optional[Material] = None
+    material = glass_material(args)
+    if material is not None and (args.color is not None or args.shininess is not None):
+        raise UsageError("--color and --shininess do not apply to --material glass")
     if args.color is not None or args.shininess is not None:
         material = Material(kd=colour(args.color) if args.color else 0.8, shininess=32.0 if args.shininess is None else args.shininess)
     scene.add(mesh, material)
@@ -237,6 +274,7 @@ def run_render(args: argparse.Namespace) -> None:
         cull_back_faces=args.cull,
         threads=args.threads,
         tolerance=args.tolerance,
+        refraction=args.refraction,
     )
     if args.explain:
         print(scene.explain(camera, w, h, **options))

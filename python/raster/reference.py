@@ -728,8 +728,9 @@ def shade_phong(scene, tris, table, model, t, flip, b, eye, target, local_viewer
 
 # transparent.rs: total internal reflections followed inside before a path is given up.
 MAX_INTERNAL_BOUNCES = 2
-# transparent.rs: how many times next_surface looks its estimate up again.
+# transparent.rs: next_surface's refinement steps, and the halvings of its first guess.
 REFINE_STEPS = 3
+GUESS_HALVINGS = 4
 # transparent.rs: the smallest |dot(direction, forward)| a depth difference is divided by.
 MIN_AXIAL = 1e-3
 # environment.rs: the procedural sky and checker.
@@ -897,12 +898,14 @@ class Opaque:
 
 
 def next_surface(screen, back, front, P, D):
-    """Where a ray inside from ``P`` along ``D`` meets the surface: the back
-    layer if it runs away from the camera, the front one if towards it; the
-    distance along D to that layer's depth at P's pixel, then to its depth
-    where that estimate lands, ``REFINE_STEPS`` times more (stopping where it
-    leaves the layer); the normal is the layer's at the last pixel looked up.
-    Returns ``(found, Q, normal)``."""
+    """Where a ray inside from ``P`` along ``D`` meets the surface, and its normal
+    there: the back layer if the ray runs away from the camera, the front one if
+    towards it, as a height field of view depth. Solves ``g(s) = depth(P + s D) -
+    layer depth at its pixel = 0``: the distance to the layer's depth at P's pixel
+    (halved up to ``GUESS_HALVINGS`` times while it lands off the layer), then up
+    to ``REFINE_STEPS`` steps, each the better of a secant step (from ``s = 0`` at
+    first) and a fixed-point step, while ``|g|`` shrinks. Returns ``(found, Q, normal)``."""
+    n = len(P)
     pix, ok = screen.pixel(P)
     away = dot(D, screen.forward) >= 0
     pick = lambda a, b: np.where(away.reshape((-1,) + (1,) * (a.ndim - 1)), a, b)
@@ -912,18 +915,44 @@ def next_surface(screen, back, front, P, D):
     axial = dot(D, screen.forward)
     axial = np.where(away, np.maximum(axial, MIN_AXIAL), np.minimum(axial, -MIN_AXIAL))
     start = screen.view_depth(P)
-    Q = P.copy()
-    going = found.copy()
-    for _ in range(REFINE_STEPS + 1):
-        with np.errstate(invalid="ignore"):
-            d = (depth - start) / axial
-        d = np.where(np.isfinite(d), np.maximum(d, 0.0), 0.0)
-        Q = np.where(going[:, None], P + d[:, None] * D, Q)
-        qpix, qok = screen.pixel(Q)
-        going &= qok & (pick(back.material[qpix], front.material[qpix]) >= 0)
-        depth = np.where(going, pick(back.depth[qpix], front.depth[qpix]), depth)
-        normal = np.where(going[:, None], pick(back.normal[qpix], front.normal[qpix]), normal)
-    return found, Q, normal
+
+    def g(s):
+        """g at s, the normal there, and whether P + s D lands on the layer."""
+        q = P + s[:, None] * D
+        qpix, qok = screen.pixel(q)
+        qok &= pick(back.material[qpix], front.material[qpix]) >= 0
+        return start + s * axial - pick(back.depth[qpix], front.depth[qpix]), pick(back.normal[qpix], front.normal[qpix]), qok
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        guess = (depth - start) / axial
+    sa, ga = np.zeros(n), start - depth
+    sb = np.where(np.isfinite(guess), np.maximum(guess, 0.0), 0.0)
+    gb, nb, on = g(sb)
+    for _ in range(GUESS_HALVINGS):
+        sb = np.where(on, sb, sb * 0.5)
+        g2, n2, on2 = g(sb)
+        gb, nb, on = np.where(on, gb, g2), np.where(on[:, None], nb, n2), on | on2
+    # Never on the layer: the surface is left where the ray is.
+    sb, nb = np.where(on, sb, 0.0), np.where(on[:, None], nb, normal)
+    going = on.copy()
+    for _ in range(REFINE_STEPS):
+        going &= gb != 0
+        # The secant step and the fixed-point step; the one nearer the crossing is kept.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            secant = np.where(gb != ga, sb - gb * (sb - sa) / (gb - ga), np.nan)
+        fixed = sb - gb / axial
+        tries = []
+        for s in (secant, fixed):
+            usable = np.isfinite(s) & (s >= 0)
+            gs, ns, ons = g(np.where(usable, s, 0.0))
+            tries.append((s, gs, ns, usable & ons))
+        (s1, g1, n1, ok1), (s2, g2, n2, ok2) = tries
+        first = ok1 & (~ok2 | (np.abs(g1) <= np.abs(g2)))
+        sc, gc, nc = np.where(first, s1, s2), np.where(first, g1, g2), np.where(first[:, None], n1, n2)
+        going &= (ok1 | ok2) & (np.abs(gc) < np.abs(gb))
+        sa, ga = np.where(going, sb, sa), np.where(going, gb, ga)
+        sb, gb, nb = np.where(going, sc, sb), np.where(going, gc, gb), np.where(going[:, None], nc, nb)
+    return found, P + sb[:, None] * D, nb
 
 
 def background(scene, screen, opaque: Opaque, P, D):

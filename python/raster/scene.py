@@ -17,6 +17,10 @@ class Scene(_raster.Scene):
     the same arguments would model.
     """
 
+    def has_transparent(self) -> bool:
+        """Whether some mesh is drawn with a transparent material (so the refraction passes run)."""
+        return any(m.transparent for mesh, override in self.meshes for m in ([override] if override else mesh.materials))
+
     def explain(self, camera: _raster.Camera, width: int = 512, height: int = 512, **options: Any) -> str:
         """What a render with these arguments models, and why: each mesh's
         triangles by the shading mode chosen (with ``shading="auto"``, per
@@ -31,7 +35,11 @@ class Scene(_raster.Scene):
             f"{width}x{height}, shading {shading!r}"
             + (f" (tolerance {options.get('tolerance', 1.0)} levels)" if shading == "auto" else "")
             + f", specular {options.get('specular', 'blinn')!r}, local viewer {'on' if local else 'off'}",
-            "passes: one opaque pass (no transparent materials, so no refraction passes); back faces "
+            (
+                f"passes: opaque, then for transparent materials a back-face and a front-face pass, refraction {options.get('refraction', 'double')!r}; back faces "
+                if self.has_transparent()
+                else "passes: one opaque pass (no transparent materials, so no refraction passes); back faces "
+            )
             + ("culled" if options.get("cull_back_faces") else "drawn")
             + ", lit "
             + ("with flipped normals (two-sided on)" if options.get("two_sided") else "with their own normals (two-sided off)"),
