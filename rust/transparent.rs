@@ -338,3 +338,62 @@ impl Resolve<'_> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::Projection;
+    use crate::light::Material;
+    use crate::refraction::Fresnel;
+    use crate::render::{render, RenderSettings, Scene, SceneItem};
+    use glam::DVec3;
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+
+    fn scene_with(material: Material, environment: Environment) -> Scene {
+        let cube = crate::shapes::cube(1.0).unwrap();
+        Scene { items: vec![SceneItem { mesh: Arc::new(cube), material: Some(material) }], environment: Some(environment), ..Default::default() }
+    }
+
+    fn frame(scene: &Scene, refraction: Refraction) -> crate::frame::Frame {
+        let camera = Camera::new(DVec3::new(0.0, 0.0, 5.0), DVec3::ZERO, DVec3::Y, Projection::Orthographic { height: 0.5 }, 0.0, 20.0).unwrap();
+        let settings = RenderSettings { width: 8, height: 8, linear: true, refraction, ..Default::default() };
+        render(scene, &camera, &settings, &AtomicBool::new(false)).unwrap()
+    }
+
+    #[test]
+    fn a_face_on_slab_shows_the_fresnel_split_of_the_environment() {
+        // SPEC.md 'Refraction': normal incidence, R0 = (0.52 / 2.52)^2; two interfaces
+        // transmit T0^2 (the exit's reflection is not followed), one transmits T0.
+        let glass = Glass::new(Vec3::splat(1.52), Vec3::ZERO, Fresnel::Exact).unwrap();
+        let scene = scene_with(Material::transparent("glass", glass), Environment::Solid(Vec3::ONE));
+        let r0 = (0.52f32 / 2.52).powi(2);
+        for (mode, expected) in [(Refraction::Double, r0 + (1.0 - r0).powi(2)), (Refraction::Single, 1.0), (Refraction::None, 1.0)] {
+            let f = frame(&scene, mode);
+            assert!(f.linear.unwrap().iter().all(|c| (c - expected).abs() < 1e-5), "{mode:?}");
+        }
+        // Absorption over the cube's side of 1: exp(-beta).
+        let tinted = Glass::new(Vec3::splat(1.52), Vec3::new(0.0, 1.0, 2.0), Fresnel::Exact).unwrap();
+        let f = frame(&scene_with(Material::transparent("tinted", tinted), Environment::Solid(Vec3::ONE)), Refraction::Double);
+        let px = &f.linear.unwrap()[..3];
+        for (k, beta) in [0.0f32, 1.0, 2.0].iter().enumerate() {
+            assert!((px[k] - (r0 + (1.0 - r0).powi(2) * (-beta).exp())).abs() < 1e-5, "channel {k}: {px:?}");
+        }
+    }
+
+    #[test]
+    fn opaque_scenes_are_untouched_and_glass_never_makes_nan() {
+        let opaque = scene_with(Material::default(), Environment::Sky);
+        let a = frame(&opaque, Refraction::Double);
+        let b = frame(&Scene { environment: None, ..opaque.clone() }, Refraction::None);
+        assert_eq!(a.rgb, b.rgb);
+        assert_eq!(a.linear, b.linear);
+        for ior in [1e-3f32, 1.0, 1e4] {
+            let glass = Glass::new(Vec3::splat(ior), Vec3::splat(1e30), Fresnel::Schlick).unwrap();
+            let mut s = scene_with(Material::transparent("g", glass), Environment::Checker);
+            s.items.push(SceneItem { mesh: Arc::new(crate::shapes::uv_sphere(0.3, 12, 6).unwrap()), material: None });
+            let f = frame(&s, Refraction::Double);
+            assert!(f.linear.unwrap().iter().all(|c| c.is_finite()), "ior {ior}");
+        }
+    }
+}
