@@ -88,6 +88,13 @@ def test_demo_size(tmp_path, png):
     assert (tmp_path / "t.png").read_bytes() == (tmp_path / "d.png").read_bytes()
 
 
+def test_refraction_demo(tmp_path, png):
+    assert main(["demo", "--scene", "refraction", "-o", str(tmp_path / "r.png"), "--size", "96x64"]) == 0
+    assert png.size(tmp_path / "r.png") == (96, 64)
+    assert main(["demo", "-o", str(tmp_path / "s.png"), "--size", "96x64"]) == 0
+    assert png.size(tmp_path / "s.png") == (3 * 96, 64)
+
+
 def test_render_default_size_and_bare_form(tmp_path, model, png):
     r = run("render", model, "-o", tmp_path / "a.png")
     assert r.returncode == 0 and r.stderr == "", r.stderr
@@ -208,6 +215,29 @@ def test_two_sided_and_cull(quad_obj, render_image):
     assert covered(front).sum() == cov.sum()
 
 
+def test_glass_material_ior_and_environment(model, render_image, tmp_path):
+    """--material glass draws the mesh transparent: it shows the environment, which
+    a plain render never does; --ior, --environment and --refraction each change it."""
+    opaque = render_image(model)
+    glass = render_image(model, "--material", "glass", "--environment", "sky")
+    assert not np.array_equal(glass, opaque)
+    # The sky (blue above the horizon, brighter than the black background) shows through.
+    assert (glass[..., 2].astype(int) - glass[..., 0]).max() > 40
+    water = render_image(model, "--material", "glass", "--ior", "water", "--environment", "sky")
+    assert not np.array_equal(water, glass)
+    assert not np.array_equal(render_image(model, "--material", "glass", "--ior", "1.5,1.52,1.56", "--environment", "sky"), glass)
+    assert not np.array_equal(render_image(model, "--material", "glass", "--environment", "checker"), glass)
+    assert not np.array_equal(render_image(model, "--material", "glass", "--environment", "sky", "--refraction", "single"), glass)
+    tinted = render_image(model, "--material", "glass", "--environment", "sky", "--absorption", "0.5,1,2")
+    assert tinted.astype(int).sum() < glass.astype(int).sum()
+    solid = render_image(model, "--material", "glass", "--environment", "#ff0000")
+    assert solid[..., 0].max() > 200 and solid[..., 1:].max() == 0
+    env = tmp_path / "env.png"
+    raster.write_png(env, np.full((4, 8, 3), (0, 255, 0), dtype=np.uint8))
+    green = render_image(model, "--material", "glass", "--environment", str(env))
+    assert green[..., 1].max() > 200 and green[..., [0, 2]].max() == 0
+
+
 def test_threads(model, render_image):
     np.testing.assert_array_equal(render_image(model, "--threads", "1"), render_image(model, "--threads", "2"))
 
@@ -259,6 +289,14 @@ BAD_FLAGS = {
     "threads": (["--threads", "0"], "threads"),
     "fov": (["--fov", "180"], "field of view"),
     "fov_zero": (["--fov", "0"], "field of view"),  # the message must name the field of view, not a consequence of it
+    "ior_zero": (["--material", "glass", "--ior", "0"], "index of refraction"),
+    "ior_word": (["--material", "glass", "--ior", "glassy"], "--ior"),
+    "ior_without_glass": (["--ior", "1.5"], "--material glass"),
+    "absorption": (["--material", "glass", "--absorption", "-1"], "absorption"),
+    "glass_colour": (["--material", "glass", "--color", "1,0,0"], "--material glass"),
+    "environment_missing": (["--material", "glass", "--environment", "nowhere.png"], "nowhere.png"),
+    "environment_colour": (["--environment", "1,2"], "colour"),
+    "refraction": (["--refraction", "triple"], "--refraction"),
 }
 
 

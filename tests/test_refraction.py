@@ -426,3 +426,14 @@ def test_presets_and_api():
     scene.add(raster.Mesh.uv_sphere(), m)
     assert scene.has_transparent()
     assert "back-face and a front-face pass" in scene.explain(raster.Camera.perspective((0, 0, 4)), 16, 16)
+
+
+def test_refraction_demo_bends_light():
+    """The demo's glass is drawn by the refraction passes: bending changes the image."""
+    from raster.demo import refraction_camera, refraction_scene, render_refraction_demo
+
+    scene = refraction_scene()
+    assert scene.has_transparent()
+    image = render_refraction_demo(96, 64)
+    straight = scene.render(refraction_camera(), 96, 64, refraction="none").rgb
+    assert (np.abs(image.astype(int) - straight).max(-1) > 20).sum() > 100

@@ -20,7 +20,7 @@ from typing import Callable, NoReturn, Optional, Sequence
 import numpy as np
 
 from . import IOR_PRESETS, Camera, DirectionalLight, Light, Material, Mesh, ObjError, PointLight, Scene, SpotLight, write_png
-from .demo import render_demo
+from .demo import render_demo, render_refraction_demo
 
 SUBCOMMANDS = ("render", "demo", "bench")
 
@@ -176,12 +176,14 @@ def build_parser() -> Parser:
     demo = sub.add_parser(
         "demo",
         help="render the built-in demo scene (no file needed)",
-        description="Render the built-in demo: the same procedural scene in flat, Gouraud and Phong shading, side by side.",
-        epilog="example:\n  raster demo -o demo.png --size 400x400",
+        description="Render the built-in demo: the same procedural scene in flat, Gouraud and Phong shading, side by side; "
+        "or, with --scene refraction, a glass sphere and a water-like slab over a checker floor.",
+        epilog="examples:\n  raster demo -o demo.png --size 400x400\n  raster demo --scene refraction -o refraction.png --size 768x512",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     demo.add_argument("-o", "--output", type=Path, required=True, help="the PNG file to write")
-    demo.add_argument("--size", type=str, default="512x512", help="size of each of the three panels WxH (default: 512x512)")
+    demo.add_argument("--scene", choices=("shading", "refraction"), default="shading", help="which demo (default: shading)")
+    demo.add_argument("--size", type=str, default="512x512", help="size of each of the three panels, or of the refraction image, WxH (default: 512x512)")
     demo.add_argument("--threads", type=int, help="render threads (default: all cores)")
     bench = sub.add_parser(
         "bench",
@@ -283,7 +285,8 @@ def run_render(args: argparse.Namespace) -> None:
 
 def run_demo(args: argparse.Namespace) -> None:
     w, h = size(args.size)
-    write_png(args.output, render_demo(w, h, threads=args.threads))
+    render = render_refraction_demo if args.scene == "refraction" else render_demo
+    write_png(args.output, render(w, h, threads=args.threads))
 
 
 def run_bench(args: argparse.Namespace) -> None:
