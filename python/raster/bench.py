@@ -15,7 +15,11 @@ The peers a user would pick instead run in the same study where present:
 raster's own NumPy reference (:mod:`raster.reference`, timed once, on the
 small meshes) and Mesa's llvmpipe through OpenGL (:mod:`raster.peers`).
 Two more studies measure how the cost grows with the number of pixels, and
-the Mach bands (jumps in value and in slope across triangle edges).
+the Mach bands (jumps in value and in slope across triangle edges). The
+refraction study times a glass sphere (SPEC.md 'Refraction') with no
+refraction, single-interface and two-interface refraction, and measures each
+against the exact two-interface ray trace (``analytic.exact_glass_sphere``),
+beside the same mesh drawn opaque (the cost of the passes).
 
 DIR receives ``bench.csv`` (every measurement), ``bench.md`` (the tables)
 and ``bench.png`` (error against time at 512x512, with the Pareto front, and
@@ -163,6 +167,8 @@ class Grid:
     mach_level: int
     mach_resolution: Resolution
     left_out: Tuple[str, ...] = field(default_factory=tuple)
+    refraction_level: int = 25
+    refraction_resolution: Resolution = (128, 128)
 
 
 FULL = Grid(
@@ -185,7 +191,10 @@ FULL = Grid(
         "the pixel-count sweep measures time only, on one scene (sphere p=100) at one level (9,800 triangles)",
         "the Mach-band study uses raster only (sphere p=10, 528 triangles, 512x512, Blinn)",
         "auto shading runs in raster only: neither peer has an adaptive mode",
+        "the refraction study runs in raster only, on one glass sphere (uv_sphere(1, 224, 112)) at 512x512",
     ),
+    refraction_level=112,
+    refraction_resolution=(512, 512),
 )
 
 QUICK = Grid(
@@ -470,6 +479,48 @@ def edge_jumps(values: np.ndarray, rows: np.ndarray, xs: np.ndarray) -> Tuple[np
     v = lambda k: values[rows, xs + k]
     left, right = v(0) - v(-1), v(2) - v(1)
     return (v(1) - v(0)) - (left + right) / 2, right - left
+
+
+REFRACTIONS = ("none", "single", "double")
+
+
+def refraction_study(level: int, size: Resolution, runs: int, threads: int, log: "Progress") -> List[Row]:
+    """A crown-glass sphere (n = 1.52, beta = 0.2) in the procedural sky, rendered
+    with each of ``REFRACTIONS`` (time, and error against the exact two-interface
+    ray trace over the pixels both cover), and the same mesh opaque (time only:
+    the opaque path, which runs no transparent pass)."""
+    mesh = SPHERE.mesh(level)
+    glass = _raster.Material.glass(1.52, absorption=0.2)
+    scene = _raster.Scene(environment="sky", background=0.3)
+    scene.add(mesh, glass)
+    opaque = _raster.Scene(environment="sky", background=0.3)
+    opaque.add(mesh, _raster.Material())
+    camera = _raster.Camera.perspective((0.0, 0.3, 4.0), (0.0, 0.0, 0.0), fov=35.0, near=0.5, far=20.0)
+    w, h = size
+    truth = analytic.exact_glass_sphere(scene, camera, w, h, glass)
+    base = ("glass sphere", SPHERE.label(level), mesh.num_triangles, w, h)
+    first = opaque.render(camera, w, h, depth=True, threads=threads)
+    covered = np.isfinite(first.depth)
+    timing, _ = time_frames(lambda: opaque.render(camera, w, h, threads=threads), runs)
+    rows = [Row("refraction", base[0], "raster", "opaque", "-", *base[1:]).set_timing(timing)]
+    log(f"refraction | {mesh.num_triangles:>9,} tris | {w}x{h} | opaque: {timing.median:8.1f} ms")
+    for mode in REFRACTIONS:
+        first = scene.render(camera, w, h, linear=True, refraction=mode, threads=threads)
+        timing, _ = time_frames(lambda: scene.render(camera, w, h, refraction=mode, threads=threads), runs)
+        errors = error_stats(first.linear, first.rgb, covered, truth)
+        rows.append(Row("refraction", base[0], "raster", f"refraction={mode}", "-", *base[1:]).set_timing(timing).set_errors(errors))
+        log(f"refraction | {mesh.num_triangles:>9,} tris | {w}x{h} | {mode}: {timing.median:8.1f} ms{describe_errors(errors)}")
+    return rows
+
+
+def refraction_table(rows: Sequence[Row]) -> str:
+    """The refraction study: cost and error against the exact glass sphere per method."""
+    body = [
+        [r.shading, fmt_ms(r), fmt(r.err_mean), fmt(r.err_p99), fmt(r.err_max), fmt(r.err8_mean)]
+        for r in rows
+        if r.study == "refraction"
+    ]
+    return markdown_table(["method", "ms per frame", "mean error", "p99", "max", "8-bit mean"], body)
 
 
 def mach_bands(bench_scene: BenchScene, level: int, size: Resolution, threads: int, truths: Truths) -> List[Row]:
@@ -826,6 +877,21 @@ def write_markdown(rows: Sequence[Row], grid: Grid, info: Dict[str, str], notes:
             ),
             "",
         ]
+    glass = [r for r in rows if r.study == "refraction"]
+    if glass:
+        r0 = glass[0]
+        lines += [
+            "## Refraction",
+            "",
+            f"A crown-glass sphere (n = 1.52, absorption 0.2 per unit) in the procedural sky, {r0.mesh} ({r0.triangles:,} "
+            f"triangles), {r0.width}x{r0.height}: each refraction method against the exact two-interface ray trace "
+            "(analytic.exact_glass_sphere; errors over the pixels both cover), and the same mesh opaque, which runs "
+            "no transparent pass. none: the background straight behind; single: refracted at the entry only; double: "
+            "at entry and exit, the exit found in screen space (docs/refraction.md).",
+            "",
+            refraction_table(glass),
+            "",
+        ]
     sweep = [r for r in rows if r.study == "pixels"]
     if sweep:
         lines += ["## Time against pixel count", ""]
@@ -1147,6 +1213,8 @@ def run_study(opts: Options, log: Optional[Progress] = None) -> Dict[str, Path]:
     rows += run_pixel_sweep(grid, threads, gl, log)
     log("Mach bands")
     rows += mach_bands(SCENES[grid.mach_scene], grid.mach_level, grid.mach_resolution, threads, truths)
+    log("refraction")
+    rows += refraction_study(grid.refraction_level, grid.refraction_resolution, grid.runs, threads, log)
     written = {"csv": out / "bench.csv", "markdown": out / "bench.md"}
     write_csv(rows, written["csv"])
     try:
