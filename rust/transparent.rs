@@ -153,7 +153,7 @@ impl Screen {
     /// The pixel whose area `p` projects into, if it is on screen and in front of the camera.
     fn pixel(&self, p: Vec3) -> Option<usize> {
         let c = self.view_proj * p.as_dvec3().extend(1.0);
-        if !(c.w > 0.0) {
+        if c.w.is_nan() || c.w <= 0.0 {
             return None;
         }
         let x = ((c.x / c.w + 1.0) * 0.5 * self.width as f64).floor();
@@ -194,7 +194,8 @@ impl Resolve<'_> {
             for x in 0..width {
                 let i = y * width + x;
                 let Some((g, n, depth)) = self.front.at(i) else { continue };
-                if !(self.front.zbuf[i] < self.opaque_z[i]) {
+                // Depth buffers never hold NaN (the span walker's test rejects it).
+                if self.front.zbuf[i] >= self.opaque_z[i] {
                     continue;
                 }
                 let Some(glass) = self.glasses[g as usize] else { continue };
