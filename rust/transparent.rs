@@ -16,7 +16,7 @@ use crate::raster::scan::{quantise, Band, Fragment, PixelShader, Shaded};
 use crate::raster::setup::Setup;
 use crate::refraction::{absorption, fresnel, reflect, refract, Glass, OUTSIDE_IOR};
 use crate::shade::{pixel_normal, Triangle};
-use glam::{DMat4, DVec4, Vec3};
+use glam::{Mat4, Vec3, Vec4};
 use rayon::prelude::*;
 
 /// Total internal reflections followed inside a medium before the path is
@@ -112,14 +112,18 @@ impl PixelShader<Surface<'_>> for NormalShader {
     }
 }
 
-/// Pixel rays, projection to pixels and view depth, for one camera and image.
+/// Pixel rays, projection to pixels and view depth, for one camera and image,
+/// in float32 like the rest of the per-pixel work (the matrices are built in
+/// float64 and rounded once).
 struct Screen {
-    view_proj: DMat4,
-    inv_view_proj: DMat4,
-    view: DMat4,
+    view_proj: Mat4,
+    inv_view_proj: Mat4,
+    /// The view matrix's third row: view depth is `-(row . (p, 1))`.
+    depth_row: Vec4,
     forward: Vec3,
-    width: usize,
-    height: usize,
+    width: f32,
+    height: f32,
+    columns: usize,
 }
 
 impl Screen {
@@ -127,38 +131,44 @@ impl Screen {
         let view = camera.view();
         let view_proj = camera.projection_matrix(width as f64 / height as f64) * view;
         let forward = (camera.target - camera.eye).normalize().as_vec3();
-        Screen { view_proj, inv_view_proj: view_proj.inverse(), view, forward, width, height }
+        Screen {
+            view_proj: view_proj.as_mat4(),
+            inv_view_proj: view_proj.inverse().as_mat4(),
+            depth_row: view.row(2).as_vec4(),
+            forward,
+            width: width as f32,
+            height: height as f32,
+            columns: width,
+        }
     }
 
     /// The unit direction of the ray through pixel (x, y)'s centre, and the
     /// world point on it at view depth `depth`.
     fn ray(&self, x: usize, y: usize, depth: f32) -> (Vec3, Vec3) {
-        let nx = (x as f64 + 0.5) / self.width as f64 * 2.0 - 1.0;
-        let ny = 1.0 - (y as f64 + 0.5) / self.height as f64 * 2.0;
-        let unproject = |z: f64| {
-            let p = self.inv_view_proj * DVec4::new(nx, ny, z, 1.0);
-            p.truncate() / p.w
-        };
+        let nx = (x as f32 + 0.5) / self.width * 2.0 - 1.0;
+        let ny = 1.0 - (y as f32 + 0.5) / self.height * 2.0;
+        let unproject = |z: f32| self.inv_view_proj.project_point3(Vec3::new(nx, ny, z));
         let (near, far) = (unproject(-1.0), unproject(1.0));
         let dir = (far - near).normalize();
-        let near_depth = -(self.view * near.extend(1.0)).z;
-        let t = (depth as f64 - near_depth) / dir.dot(self.forward.as_dvec3());
-        (dir.as_vec3(), (near + dir * t).as_vec3())
+        let t = (depth - self.view_depth(near)) / dir.dot(self.forward);
+        (dir, near + dir * t)
     }
 
+    #[inline]
     fn view_depth(&self, p: Vec3) -> f32 {
-        -(self.view * p.as_dvec3().extend(1.0)).z as f32
+        -self.depth_row.dot(p.extend(1.0))
     }
 
     /// The pixel whose area `p` projects into, if it is on screen and in front of the camera.
+    #[inline]
     fn pixel(&self, p: Vec3) -> Option<usize> {
-        let c = self.view_proj * p.as_dvec3().extend(1.0);
+        let c = self.view_proj * p.extend(1.0);
         if c.w.is_nan() || c.w <= 0.0 {
             return None;
         }
-        let x = ((c.x / c.w + 1.0) * 0.5 * self.width as f64).floor();
-        let y = ((1.0 - c.y / c.w) * 0.5 * self.height as f64).floor();
-        (x >= 0.0 && y >= 0.0 && x < self.width as f64 && y < self.height as f64).then(|| y as usize * self.width + x as usize)
+        let x = ((c.x / c.w + 1.0) * 0.5 * self.width).floor();
+        let y = ((1.0 - c.y / c.w) * 0.5 * self.height).floor();
+        (x >= 0.0 && y >= 0.0 && x < self.width && y < self.height).then(|| y as usize * self.columns + x as usize)
     }
 }
 
