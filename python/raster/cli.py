@@ -25,9 +25,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, NoReturn, Optional, Sequence
 
-from . import Camera, DirectionalLight, Frame, Light, Material, Mesh, ObjError, PointLight, Scene, SpotLight, write_gif, write_png
+from . import IOR_PRESETS, Camera, DirectionalLight, Frame, Light, Material, Mesh, ObjError, PointLight, Scene, SpotLight, write_gif, write_png
 from . import files, scenefile
-from .demo import render_demo
+from .demo import render_demo, render_refraction_demo
 from .framing import camera_for, key_light, orbit
 
 SUBCOMMANDS = ("render", "demo", "bench")
@@ -51,6 +51,7 @@ examples:
   raster model.ply -o m.png --rgba --bit-depth 16 --depth m_depth.png --normals m_normals.npy --ids m_ids.npz
   raster a.obj b.stl models/*.ply -o thumbs/ --size 256
   raster model.obj -o spin.gif --turntable 36
+  raster sphere.obj -o glass.png --material glass --ior water --environment sky
 """
 
 OUTPUTS = """\
@@ -153,6 +154,11 @@ def add_render_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--color", type=str, help="replace the file's materials by one of this diffuse colour (R,G,B or #rrggbb)")
     p.add_argument("--shininess", type=float, help="replace the file's materials by one of this glossiness p")
     p.add_argument("--background", type=str, default="0,0,0", help="background colour R,G,B or #rrggbb (default: black)")
+    p.add_argument("--material", choices=("file", "glass"), default="file", help="glass: draw the mesh as a transparent material that refracts (default: the file's materials)")
+    p.add_argument("--ior", type=str, help="glass's index of refraction: a number, R,G,B (dispersion) or a preset: " + ", ".join(IOR_PRESETS) + " (default: crown)")
+    p.add_argument("--absorption", type=str, default="0", help="glass's absorption beta per unit of scene distance, one number or R,G,B (default: 0)")
+    p.add_argument("--environment", type=str, help="what reflected and refracted rays see: a colour R,G,B or #rrggbb, sky, checker, or an equirectangular PNG (default: the background)")
+    p.add_argument("--refraction", choices=("none", "single", "double"), default="double", help="interfaces that bend rays through transparent meshes (default: double)")
     p.add_argument("--two-sided", action="store_true", help="light back faces with their flipped normals")
     p.add_argument("--cull", action="store_true", help="cull back faces")
     p.add_argument("--crease", type=float, help="split averaged normals at this angle in degrees")
@@ -187,12 +193,14 @@ def build_parser() -> Parser:
     demo = sub.add_parser(
         "demo",
         help="render the built-in demo scene (no file needed)",
-        description="Render the built-in demo: the same procedural scene in flat, Gouraud and Phong shading, side by side.",
-        epilog="example:\n  raster demo -o demo.png --size 400x400",
+        description="Render the built-in demo: the same procedural scene in flat, Gouraud and Phong shading, side by side; "
+        "or, with --scene refraction, a glass sphere and a water-like slab over a checker floor.",
+        epilog="examples:\n  raster demo -o demo.png --size 400x400\n  raster demo --scene refraction -o refraction.png --size 768x512",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     demo.add_argument("-o", "--output", type=Path, required=True, help="the PNG file to write")
-    demo.add_argument("--size", type=str, default="512x512", help="size of each of the three panels WxH (default: 512x512)")
+    demo.add_argument("--scene", choices=("shading", "refraction"), default="shading", help="which demo (default: shading)")
+    demo.add_argument("--size", type=str, default="512x512", help="size of each of the three panels, or of the refraction image, WxH (default: 512x512)")
     demo.add_argument("--threads", type=int, help="render threads (default: all cores)")
     bench = sub.add_parser(
         "bench",
@@ -242,6 +250,35 @@ def output_options(args: argparse.Namespace) -> dict:
     return options
 
 
+def numbers(text: str, what: str) -> float | tuple[float, ...]:
+    """One number, or three comma-separated numbers."""
+    return floats(text, 1, what)[0] if "," not in text else floats(text, 3, what)
+
+
+def glass_material(args: argparse.Namespace) -> Optional[Material]:
+    """The transparent material --material glass asks for (None without it)."""
+    if args.material != "glass":
+        if args.ior is not None or args.absorption != "0":
+            raise UsageError("--ior and --absorption need --material glass")
+        return None
+    ior: object = "crown" if args.ior is None else args.ior
+    if args.ior is not None and args.ior not in IOR_PRESETS:
+        try:
+            ior = numbers(args.ior, "--ior")
+        except UsageError:
+            raise UsageError(f"--ior must be a number, R,G,B or one of {', '.join(IOR_PRESETS)}, got {args.ior!r}") from None
+    return Material.glass(ior=ior, absorption=numbers(args.absorption, "--absorption"))
+
+
+def environment(text: Optional[str]) -> object:
+    """--environment: None, a colour, 'sky', 'checker' or a PNG path."""
+    if text is None or text in ("sky", "checker"):
+        return text
+    if text.startswith("#") or "," in text:
+        return colour(text)
+    return Path(text)
+
+
 def mesh_job(path: Path, args: argparse.Namespace) -> Job:
     """A mesh file rendered as the flags say: framed automatically, lit by
     --light or the key light beside the camera."""
@@ -251,13 +288,15 @@ def mesh_job(path: Path, args: argparse.Namespace) -> Job:
     target = floats(args.target, 3, "--target") if args.target else None
     camera = camera_for(mesh, w / h, fov=args.fov, orthographic=args.ortho, eye=eye, look_at=target)
     lights = [parse_light(light) for light in args.light]
-    material: Optional[Material] = None
+    material = glass_material(args)
+    if material is not None and (args.color is not None or args.shininess is not None):
+        raise UsageError("--color and --shininess do not apply to --material glass")
     if args.color is not None or args.shininess is not None:
         material = Material(kd=colour(args.color) if args.color else 0.8, shininess=32.0 if args.shininess is None else args.shininess)
-    ambient, background = colour(args.ambient), colour(args.background)
+    ambient, background, env = colour(args.ambient), colour(args.background), environment(args.environment)
 
     def scene_for(cam: Camera) -> Scene:
-        scene = Scene(ambient=ambient, background=background)
+        scene = Scene(ambient=ambient, background=background, environment=env)
         for light in lights or [key_light(cam)]:
             scene.add_light(light)
         scene.add(mesh, material)
@@ -271,6 +310,7 @@ def mesh_job(path: Path, args: argparse.Namespace) -> Job:
         cull_back_faces=args.cull,
         threads=args.threads,
         tolerance=args.tolerance,
+        refraction=args.refraction,
     )
     return Job(scene_for, camera, w, h, {**options, **output_options(args)})
 
@@ -399,7 +439,8 @@ def run_batch(args: argparse.Namespace) -> None:
 
 def run_demo(args: argparse.Namespace) -> None:
     w, h = size(args.size)
-    write_png(args.output, render_demo(w, h, threads=args.threads))
+    render = render_refraction_demo if args.scene == "refraction" else render_demo
+    write_png(args.output, render(w, h, threads=args.threads))
 
 
 def run_bench(args: argparse.Namespace) -> None:
