@@ -10,6 +10,7 @@ pub mod environment;
 pub mod error;
 pub mod frame;
 pub mod light;
+pub mod lanes;
 pub mod lighting;
 pub mod load;
 pub mod mesh;

@@ -3,6 +3,7 @@
 //! distance and direction: `attenuation` and `spot_factor`.
 
 use crate::refraction::Glass;
+use crate::lanes::Real;
 use glam::Vec3;
 
 /// Surface reflectances of SPEC.md's total-colour equation.
@@ -105,26 +106,22 @@ pub const MIN_ATTENUATION_DENOMINATOR: f32 = 1e-30;
 
 /// SPEC.md 'Lighting': `A = 1 / (c + l d + q d^2)`, zero beyond the range.
 /// `d` is already clamped to at least 1e-6 by the caller where it is zero.
-#[inline]
-pub fn attenuation(att: &Attenuation, range: f32, d: f32) -> f32 {
-    if d > range {
-        return 0.0;
-    }
-    1.0 / (att.constant + d * (att.linear + d * att.quadratic)).max(MIN_ATTENUATION_DENOMINATOR)
+/// Generic over `Real`: one point, or a span's eight (lanes.rs).
+#[inline(always)]
+pub fn attenuation<T: Real>(att: &Attenuation, range: f32, d: T) -> T {
+    let denominator = T::splat(att.constant) + d * (T::splat(att.linear) + d * T::splat(att.quadratic));
+    let a = T::splat(1.0) / denominator.max(T::splat(MIN_ATTENUATION_DENOMINATOR));
+    T::select(d.gt(T::splat(range)), T::splat(0.0), a)
 }
 
 /// SPEC.md 'Lighting', Direct3D's spotlight factor. `rho = dot(-L, spot_direction)`;
 /// `cos_inner`, `cos_outer` are the cosines of the half angles. An inner angle
-/// equal to the outer one never reaches the ramp, so it never divides by zero.
-#[inline]
-pub fn spot_factor(rho: f32, cos_inner: f32, cos_outer: f32, falloff: f32) -> f32 {
-    if rho > cos_inner {
-        1.0
-    } else if rho <= cos_outer {
-        0.0
-    } else {
-        ((rho - cos_outer) / (cos_inner - cos_outer)).powf(falloff)
-    }
+/// equal to the outer one never reaches the ramp, so it never divides by zero
+/// (where it would, the ramp's value is not selected).
+#[inline(always)]
+pub fn spot_factor<T: Real>(rho: T, cos_inner: f32, cos_outer: f32, falloff: f32) -> T {
+    let ramp = ((rho - T::splat(cos_outer)) / T::splat(cos_inner - cos_outer)).max(T::splat(0.0)).powf(falloff);
+    T::select(rho.gt(T::splat(cos_inner)), T::splat(1.0), T::select(rho.le(T::splat(cos_outer)), T::splat(0.0), ramp))
 }
 
 /// Where the light comes from, and the geometry-dependent parameters of each type.

@@ -3,6 +3,7 @@
 //! for Phong.
 
 use crate::light::{attenuation, spot_factor, Attenuation, Light, LightKind, Material};
+use crate::lanes::{Real, V3};
 use glam::Vec3;
 
 /// Which specular lobe to use (SPEC.md 'Lighting', 'Specular, two models').
@@ -29,9 +30,19 @@ impl Viewer {
     /// point (never visible: it lies before the near plane) gets +z.
     #[inline]
     pub fn at(&self, p: Vec3) -> Vec3 {
+        self.at_points(V3::from(p)).into()
+    }
+
+    /// `at` for one point or a span's eight; glam's `try_normalize`, written out.
+    #[inline(always)]
+    pub fn at_points<T: Real>(&self, p: V3<T>) -> V3<T> {
         match *self {
-            Viewer::Local(c) => (c - p).try_normalize().unwrap_or(Vec3::Z),
-            Viewer::Infinite(v) => v,
+            Viewer::Local(c) => {
+                let to = V3::splat(c) - p;
+                let rcp = T::splat(1.0) / to.dot(to).sqrt();
+                V3::select(rcp.is_finite() & rcp.gt(T::splat(0.0)), to.scale(rcp), V3::splat(Vec3::Z))
+            }
+            Viewer::Infinite(v) => V3::splat(v),
         }
     }
 }
@@ -47,78 +58,88 @@ pub struct Lights {
 /// viewer vector `v`:
 /// `C = ke + ka La + sum_i A_i S_i (ka La_i + diffuse_i + specular_i)`, unclamped.
 pub fn shade_point(material: &Material, lights: &Lights, model: SpecularModel, p: Vec3, n: Vec3, v: Vec3) -> Vec3 {
-    let mut c = material.ke + material.ka * lights.global_ambient;
+    shade(material, lights, model, V3::from(p), V3::from(n), V3::from(v)).into()
+}
+
+/// `shade_point` for one point or, in the span loop, eight (lanes.rs): the
+/// one lighting function of every shading mode. Per-point conditions are
+/// selects; only what holds for all points (a light's type, `ks = 0`) branches.
+#[inline(always)]
+pub fn shade<T: Real>(material: &Material, lights: &Lights, model: SpecularModel, p: V3<T>, n: V3<T>, v: V3<T>) -> V3<T> {
+    let mut c = V3::splat(material.ke + material.ka * lights.global_ambient);
     for light in &lights.lights {
-        c += light_contribution(material, light, model, p, n, v);
+        c = c + light_contribution(material, light, model, p, n, v);
     }
     // Colours are only checked finite, so products may overflow: saturate at
     // the largest float, so that no later weighting (Gouraud's b_i = 0) can
     // make inf * 0 = NaN.
-    c.min(Vec3::splat(f32::MAX))
+    c.min(T::splat(f32::MAX))
 }
 
 /// One light's `A_i S_i (ka La_i + diffuse_i + specular_i)`.
-#[inline]
-fn light_contribution(m: &Material, light: &Light, model: SpecularModel, p: Vec3, n: Vec3, v: Vec3) -> Vec3 {
-    let ambient = m.ka * light.ambient;
-    // (L, A*S); L = None where the light sits on the point (SPEC.md: d = 0).
-    let (l, factor) = match &light.kind {
-        LightKind::Directional { direction } => (Some(-*direction), 1.0),
+#[inline(always)]
+fn light_contribution<T: Real>(m: &Material, light: &Light, model: SpecularModel, p: V3<T>, n: V3<T>, v: V3<T>) -> V3<T> {
+    let zero = T::splat(0.0);
+    // (L, whether L exists (`0 <= 0`: in every lane), A*S); no L where the light sits on the point (SPEC.md: d = 0).
+    let (l, has_l, factor) = match &light.kind {
+        LightKind::Directional { direction } => (V3::splat(-*direction), zero.le(zero), T::splat(1.0)),
         LightKind::Point { position, attenuation: att, range } => {
             let (l, d) = towards(*position, p);
-            (l, attenuated(att, *range, d))
+            (l, d.gt(zero), attenuated(att, *range, d))
         }
         LightKind::Spot { position, direction, cos_inner, cos_outer, falloff, attenuation: att, range, .. } => {
             let (l, d) = towards(*position, p);
+            let has_l = d.gt(zero);
             let a = attenuated(att, *range, d);
             // At d = 0 the cone is undefined; the ambient term alone is kept, unshaped.
-            let s = l.map_or(1.0, |l| spot_factor((-l).dot(*direction), *cos_inner, *cos_outer, *falloff));
-            (l, a * s)
+            let s = spot_factor((-l).dot(V3::splat(*direction)), *cos_inner, *cos_outer, *falloff);
+            (l, has_l, a * T::select(has_l, s, T::splat(1.0)))
         }
     };
-    if factor == 0.0 {
-        return Vec3::ZERO;
-    }
-    let Some(l) = l else { return factor * ambient };
+    let ambient = V3::splat(m.ka * light.ambient);
     let n_dot_l = n.dot(l);
-    if n_dot_l <= 0.0 {
-        return factor * ambient;
+    // Diffuse and specular only where L exists and N.L > 0 (a NaN N.L fails too).
+    let lit = has_l & n_dot_l.gt(zero);
+    let diffuse = V3::select(lit, V3::splat(m.kd * light.diffuse).scale(n_dot_l), V3::splat(Vec3::ZERO));
+    let mut colour = ambient + diffuse;
+    // Model no more than the material needs: no lobe where nothing reflects it.
+    if m.ks != Vec3::ZERO {
+        let lobe = match model {
+            SpecularModel::Blinn => {
+                // glam's try_normalize of H, or no lobe where V + L = 0.
+                let h = v + l;
+                let rcp = T::splat(1.0) / h.dot(h).sqrt();
+                T::select(rcp.is_finite() & rcp.gt(zero), n.dot(h.scale(rcp)), zero)
+            }
+            SpecularModel::Phong => (n.scale(T::splat(2.0) * n_dot_l) - l).dot(v),
+        };
+        // The lobe first: where it is 0, an overflowing ks Ls must give 0, not inf * 0.
+        let power = lobe.max(zero).powf(m.shininess);
+        let specular = V3::splat(light.specular).scale(power).tint(m.ks);
+        colour = colour + V3::select(lit, specular, V3::splat(Vec3::ZERO));
     }
-    let diffuse = m.kd * light.diffuse * n_dot_l;
-    if m.ks == Vec3::ZERO {
-        // Model no more than the material needs: no lobe where nothing reflects it.
-        return factor * (ambient + diffuse);
-    }
-    let lobe = match model {
-        SpecularModel::Blinn => (v + l).try_normalize().map_or(0.0, |h| n.dot(h)),
-        SpecularModel::Phong => (2.0 * n_dot_l * n - l).dot(v),
-    };
-    // The lobe first: where it is 0, an overflowing ks Ls must give 0, not inf * 0.
-    let specular = m.ks * (light.specular * lobe.max(0.0).powf(m.shininess));
-    factor * (ambient + diffuse + specular)
+    V3::select(factor.eq(zero), V3::splat(Vec3::ZERO), colour.scale(factor))
 }
 
 /// The attenuation at distance `d` (at least 1e-6, SPEC.md), with no
 /// arithmetic where the light does not attenuate (1, 0, 0) and has no range.
-#[inline]
-fn attenuated(att: &Attenuation, range: f32, d: f32) -> f32 {
+#[inline(always)]
+fn attenuated<T: Real>(att: &Attenuation, range: f32, d: T) -> T {
     if *att == Attenuation::NONE && range == f32::INFINITY {
-        1.0
+        T::splat(1.0)
     } else {
-        attenuation(att, range, d.max(1e-6))
+        attenuation(att, range, d.max(T::splat(1e-6)))
     }
 }
 
-/// Unit vector from `p` towards `position` and the distance; no direction where they coincide.
-#[inline]
-fn towards(position: Vec3, p: Vec3) -> (Option<Vec3>, f32) {
-    let to = position - p;
-    let d = to.length();
-    if d > 0.0 {
-        (Some(to / d), d)
-    } else {
-        (None, 0.0)
-    }
+/// The vector from `p` towards `position`, over its length, and the length:
+/// a unit vector where they do not coincide (and NaN where they do, which
+/// the caller masks by `d > 0`).
+#[inline(always)]
+fn towards<T: Real>(position: Vec3, p: V3<T>) -> (V3<T>, T) {
+    let to = V3::splat(position) - p;
+    let d = to.dot(to).sqrt();
+    (to.div(d), d)
 }
 
 #[cfg(test)]

@@ -928,6 +928,7 @@ impl PyScene {
             error_bounds,
             dry_run,
             refraction: parse_refraction(refraction)?,
+            isa: None,
         };
         let scene = Scene {
             items: self.items.iter().map(|(m, mat, t)| SceneItem { mesh: m.get().0.clone(), material: mat.as_ref().map(|m| m.0.clone()), transform: *t }).collect(),

@@ -93,6 +93,8 @@ pub struct RenderSettings {
     pub error_bounds: bool,
     /// Which interfaces of transparent meshes bend rays (transparent.rs).
     pub refraction: Refraction,
+    /// The span loop's instruction set; None: `Isa::detect()`.
+    pub isa: Option<Isa>,
 }
 
 impl Default for RenderSettings {
@@ -118,6 +120,7 @@ impl Default for RenderSettings {
             dry_run: false,
             error_bounds: false,
             refraction: Refraction::Double,
+            isa: None,
         }
     }
 }
@@ -341,27 +344,70 @@ impl Assembly<'_> {
 /// Triangles a band walks between looks at the cancel flag.
 const CANCEL_EVERY: usize = 64;
 
-/// Walk every band's triangles with the shader of each triangle's mode:
+/// The instruction sets the span loop is compiled for. The lanes code
+/// (lanes.rs) fuses nothing, so every one draws the same image bit for bit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Isa {
+    /// What the build targets: SSE2 for a plain x86-64 build.
+    Baseline,
+    /// AVX2, chosen at run time where the CPU has it (x86-64 only).
+    Avx2,
+}
+
+impl Isa {
+    /// The best the CPU runs, unless the environment variable `RASTER_SIMD`
+    /// is `baseline` (for benchmarks and tests of the dispatch). Read once.
+    pub fn detect() -> Isa {
+        static ISA: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
+        *ISA.get_or_init(|| {
+            let forced = std::env::var("RASTER_SIMD").is_ok_and(|v| v == "baseline");
+            #[cfg(target_arch = "x86_64")]
+            if !forced && std::arch::is_x86_feature_detected!("avx2") {
+                return Isa::Avx2;
+            }
+            let _ = forced;
+            Isa::Baseline
+        })
+    }
+}
+
+/// Walk one band's triangles with the shader of each triangle's mode:
 /// chosen once per triangle, never per pixel.
-fn scan_bands(bands: &mut [Band], chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool) {
+#[inline(always)]
+fn scan_band(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool) {
     let phong = PhongShader(ctx);
-    bands.par_iter_mut().enumerate().for_each(|(bi, band)| {
-        for work in chunks {
-            for (k, &t) in work.bins[bi].iter().enumerate() {
-                if k % CANCEL_EVERY == 0 && cancel.load(Ordering::Relaxed) {
-                    return;
-                }
-                let tri = &work.tris[t as usize];
-                if tri.transparent {
-                    continue;
-                }
-                match tri.mode {
-                    ShadingMode::Flat => scan_triangle(tri, &FlatShader, band),
-                    ShadingMode::Gouraud => scan_triangle(tri, &GouraudShader, band),
-                    ShadingMode::Phong | ShadingMode::Auto => scan_triangle(tri, &phong, band),
-                }
+    for work in chunks {
+        for (k, &t) in work.bins[bi].iter().enumerate() {
+            if k % CANCEL_EVERY == 0 && cancel.load(Ordering::Relaxed) {
+                return;
+            }
+            let tri = &work.tris[t as usize];
+            if tri.transparent {
+                continue;
+            }
+            match tri.mode {
+                ShadingMode::Flat => scan_triangle(tri, &FlatShader, band),
+                ShadingMode::Gouraud => scan_triangle(tri, &GouraudShader, band),
+                ShadingMode::Phong | ShadingMode::Auto => scan_triangle(tri, &phong, band),
             }
         }
+    }
+}
+
+/// `scan_band` compiled for AVX2: everything it calls is inlined into it.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn scan_band_avx2(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool) {
+    scan_band(bi, band, chunks, ctx, cancel)
+}
+
+/// Walk every band, in parallel, with the span loop compiled for `isa`.
+fn scan_bands(bands: &mut [Band], chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool, isa: Isa) {
+    bands.par_iter_mut().enumerate().for_each(|(bi, band)| match isa {
+        // SAFETY: Isa::Avx2 is only detected where the CPU has AVX2.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { scan_band_avx2(bi, band, chunks, ctx, cancel) },
+        _ => scan_band(bi, band, chunks, ctx, cancel),
     });
 }
 
@@ -452,6 +498,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         let view = camera.view();
         let proj = camera.projection_matrix(width as f64 / height as f64);
         let planes = ClipPlanes::new(settings.width, settings.height);
+        let isa = settings.isa.unwrap_or_else(Isa::detect);
         let mut chunks: Vec<ChunkWork> =
             (0..CHUNKS_PER_BATCH).map(|_| ChunkWork { tris: Vec::new(), bins: vec![Vec::new(); bands.len()], drawn: [0; 3], bounds: Vec::new() }).collect();
         let mut first_id = 0u32;
@@ -507,7 +554,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                     }
                 }
                 if !settings.dry_run {
-                    scan_bands(&mut bands, &chunks, &ctx, cancel);
+                    scan_bands(&mut bands, &chunks, &ctx, cancel, isa);
                 }
                 if let Some(layers) = glass_bands.as_mut().filter(|_| materials.iter().any(|m| m.glass.is_some())) {
                     scan_transparent(layers, &chunks, first_glass, cancel);

@@ -3,8 +3,9 @@
 //! it computes per pixel.
 
 use crate::light::Material;
-use crate::lighting::{shade_point, Lights, SpecularModel, Viewer};
-use crate::raster::scan::{Fragment, PixelShader, Shaded};
+use crate::lanes::{Lanes, Real, V3};
+use crate::lighting::{shade, shade_point, Lights, SpecularModel, Viewer};
+use crate::raster::scan::{Pixels, Shaded, SpanShader};
 use crate::raster::setup::Setup;
 use glam::Vec3;
 
@@ -48,6 +49,12 @@ impl ShadeContext<'_> {
     #[inline]
     pub fn light(&self, m: u32, p: Vec3, n: Vec3) -> Vec3 {
         shade_point(&self.materials[m as usize], self.lights, self.model, p, n, self.viewer.at(p))
+    }
+
+    /// `light` at a span step's pixels.
+    #[inline(always)]
+    pub fn light_points(&self, m: u32, p: V3<Lanes>, n: V3<Lanes>) -> V3<Lanes> {
+        shade(&self.materials[m as usize], self.lights, self.model, p, n, self.viewer.at_points(p))
     }
 }
 
@@ -130,22 +137,25 @@ pub struct FlatShader;
 pub struct GouraudShader;
 pub struct PhongShader<'a>(pub &'a ShadeContext<'a>);
 
-impl PixelShader<Triangle> for FlatShader {
+impl SpanShader<Triangle> for FlatShader {
+    const WEIGHTS: bool = false;
     #[inline(always)]
-    fn shade(&self, t: &Triangle, _: [f32; 3], _: &Fragment) -> (Vec3, Vec3) {
-        (t.b[0], t.a[0])
+    fn shade(&self, t: &Triangle, _: &Pixels) -> (V3<Lanes>, V3<Lanes>) {
+        (V3::splat(t.b[0]), V3::splat(t.a[0]))
     }
 }
 
+/// `sum_i b_i v_i`, in this order (the f32 sums round as glam's would).
 #[inline(always)]
-fn mix(v: &[Vec3; 3], b: [f32; 3]) -> Vec3 {
-    v[0] * b[0] + v[1] * b[1] + v[2] * b[2]
+fn mix(v: &[Vec3; 3], b: &[Lanes; 3]) -> V3<Lanes> {
+    V3::splat(v[0]).scale(b[0]) + V3::splat(v[1]).scale(b[1]) + V3::splat(v[2]).scale(b[2])
 }
 
-impl PixelShader<Triangle> for GouraudShader {
+impl SpanShader<Triangle> for GouraudShader {
+    const WEIGHTS: bool = true;
     #[inline(always)]
-    fn shade(&self, t: &Triangle, b: [f32; 3], _: &Fragment) -> (Vec3, Vec3) {
-        (mix(&t.b, b), mix(&t.a, b))
+    fn shade(&self, t: &Triangle, px: &Pixels) -> (V3<Lanes>, V3<Lanes>) {
+        (mix(&t.b, &px.b), mix(&t.a, &px.b))
     }
 }
 
@@ -156,21 +166,19 @@ const MIN_NORMAL_LENGTH2: f32 = 1e-12;
 /// Phong's per-pixel normal: the vertex normals interpolated with weights
 /// `b` and renormalised, the face normal where that vanishes.
 #[inline(always)]
-pub fn pixel_normal(t: &Triangle, b: [f32; 3]) -> Vec3 {
+pub fn pixel_normal(t: &Triangle, b: &[Lanes; 3]) -> V3<Lanes> {
     let n = mix(&t.b, b);
-    let len2 = n.length_squared();
-    if len2 > MIN_NORMAL_LENGTH2 && len2.is_finite() {
-        n / len2.sqrt()
-    } else {
-        t.face_normal
-    }
+    let len2 = n.dot(n);
+    let usable = len2.gt(Lanes::splat(MIN_NORMAL_LENGTH2)) & len2.is_finite();
+    V3::select(usable, n.div(len2.sqrt()), V3::splat(t.face_normal))
 }
 
-impl PixelShader<Triangle> for PhongShader<'_> {
+impl SpanShader<Triangle> for PhongShader<'_> {
+    const WEIGHTS: bool = true;
     #[inline(always)]
-    fn shade(&self, t: &Triangle, b: [f32; 3], frag: &Fragment) -> (Vec3, Vec3) {
-        let p = Vec3::new(frag.attribute(0), frag.attribute(1), frag.attribute(2));
-        let c = self.0.light(t.material, p, pixel_normal(t, b));
-        (c, clamp01(c))
+    fn shade(&self, t: &Triangle, px: &Pixels) -> (V3<Lanes>, V3<Lanes>) {
+        let p = V3 { x: px.attribute(0), y: px.attribute(1), z: px.attribute(2) };
+        let c = self.0.light_points(t.material, p, pixel_normal(t, &px.b));
+        (c, c.clamp01())
     }
 }

@@ -12,7 +12,8 @@
 
 use crate::camera::Camera;
 use crate::environment::Environment;
-use crate::raster::scan::{quantise, Band, Fragment, PixelShader, Shaded};
+use crate::lanes::{Lanes, V3};
+use crate::raster::scan::{quantise, Band, Pixels, Shaded, SpanShader};
 use crate::raster::setup::Setup;
 use crate::refraction::{absorption, fresnel, reflect, refract, Glass, OUTSIDE_IOR};
 use crate::shade::{pixel_normal, Triangle};
@@ -104,10 +105,11 @@ impl Shaded for Surface<'_> {
 /// Writes the interpolated unit normal where the colour would go.
 pub struct NormalShader;
 
-impl PixelShader<Surface<'_>> for NormalShader {
+impl SpanShader<Surface<'_>> for NormalShader {
+    const WEIGHTS: bool = true;
     #[inline(always)]
-    fn shade(&self, s: &Surface, b: [f32; 3], _: &Fragment) -> (Vec3, Vec3) {
-        let n = pixel_normal(s.tri, b);
+    fn shade(&self, s: &Surface, px: &Pixels) -> (V3<Lanes>, V3<Lanes>) {
+        let n = pixel_normal(s.tri, &px.b);
         (n, n)
     }
 }

@@ -1,13 +1,16 @@
 //! Span walking: each screen band walks the rows of the triangles binned to
 //! it, depth-tests each covered pixel centre before shading it, and writes
 //! colour, linear colour and depth. Generic over the shading mode, so each
-//! mode's pixel loop is compiled on its own with no per-pixel branch on it.
+//! mode's pixel loop is compiled on its own with no per-pixel branch on it,
+//! and shading `LANES` pixels of a span at a time (lanes.rs), so that it
+//! compiles to vector code.
 
 use super::setup::Setup;
+use crate::lanes::{Lanes, Real, LANES, V3};
+use glam::Vec3;
 
 /// Where in `VertexAttributes` the view depth is; world position is 0..3.
 pub const VIEW_DEPTH: usize = 3;
-use glam::Vec3;
 
 /// The rows `[y0, y0 + rows)` of the frame buffers, owned by one thread at a time.
 pub struct Band<'a> {
@@ -60,26 +63,31 @@ impl Band<'_> {
     }
 }
 
-/// What a shading mode computes at a covered pixel from the original
-/// vertices' perspective-correct weights `b` and the fragment, the unclamped
-/// linear colour and the colour to quantise (clamped as SPEC.md says per mode).
-pub trait PixelShader<T>: Sync {
-    fn shade(&self, tri: &T, b: [f32; 3], frag: &Fragment) -> (Vec3, Vec3);
+/// What a shading mode computes at a span step's pixels from the original
+/// vertices' perspective-correct weights: the unclamped linear colour and
+/// the colour to quantise (clamped as SPEC.md says per mode).
+pub trait SpanShader<T>: Sync {
+    /// Whether the shader reads `Pixels::b` (so the walker must compute `1 / q`).
+    const WEIGHTS: bool;
+    fn shade(&self, tri: &T, px: &Pixels) -> (V3<Lanes>, V3<Lanes>);
 }
 
-/// Where a fragment is: its offset from the planes' origin and `1 / q` (= w).
-pub struct Fragment<'a> {
+/// Up to `LANES` adjacent pixels of one row: their offsets from the planes'
+/// origin, `1 / q` (= w) and the barycentric weights `u_i / q`. Lanes past
+/// the span's end, or failing the depth test, are computed and not written.
+pub struct Pixels<'a> {
     pub setup: &'a Setup,
-    pub fx: f32,
+    pub fx: Lanes,
     pub fy: f32,
-    pub inv_q: f32,
+    pub inv_q: Lanes,
+    pub b: [Lanes; 3],
 }
 
-impl Fragment<'_> {
+impl Pixels<'_> {
     /// Attribute `j` of `VertexAttributes`, interpolated perspective-correctly.
     #[inline(always)]
-    pub fn attribute(&self, j: usize) -> f32 {
-        self.setup.attr[j].at(self.fx, self.fy) * self.inv_q
+    pub fn attribute(&self, j: usize) -> Lanes {
+        self.setup.attr[j].at_lanes(self.fx, self.fy) * self.inv_q
     }
 }
 
@@ -96,9 +104,20 @@ pub fn quantise(c: f32) -> u8 {
     (c.clamp(0.0, 1.0) * 255.0 + 0.5) as u8
 }
 
-/// Rasterise one triangle into the band.
-#[inline]
-pub fn scan_triangle<T: Shaded, S: PixelShader<T>>(tri: &T, shader: &S, band: &mut Band) {
+/// The first `n` values of `buf` as lanes, the rest `fill`.
+#[inline(always)]
+fn load(buf: &[f32], n: usize, fill: f32) -> Lanes {
+    match buf.get(..LANES) {
+        Some(full) if n == LANES => Lanes::from_fn(|k| full[k]),
+        _ => Lanes::from_fn(|k| if k < n { buf[k] } else { fill }),
+    }
+}
+
+/// Rasterise one triangle into the band, `LANES` pixels of a span at a time:
+/// depth first (the test before any shading), then the shader on the steps
+/// where some pixel passed.
+#[inline(always)]
+pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mut Band) {
     let s = tri.setup();
     let first = (s.coverage.first_row as usize).max(band.y0);
     let last = (s.coverage.last_row as usize).min(band.y0 + band.rows - 1);
@@ -106,42 +125,53 @@ pub fn scan_triangle<T: Shaded, S: PixelShader<T>>(tri: &T, shader: &S, band: &m
     if first > last {
         return;
     }
+    let need_q = S::WEIGHTS || band.depth.is_some() || band.bary.is_some();
     let mut walk = s.coverage.walk(first as i32);
     for y in first..=last {
         let (x0, x1) = walk.next_span();
         let fy = y as f32 + 0.5 - oy;
         let row = (y - band.y0) * band.width;
-        for x in x0 as usize..x1 as usize {
-            let fx = x as f32 + 0.5 - ox;
+        for x in (x0 as usize..x1 as usize).step_by(LANES) {
+            let n = (x1 as usize - x).min(LANES);
             let i = row + x;
-            let z = s.z.at(fx, fy);
-            // The `less` test, written so that a NaN depth fails it too.
-            #[allow(clippy::neg_cmp_op_on_partial_ord)]
-            if !(z < band.zbuf[i]) {
+            let fx = Lanes::from_fn(|k| (x + k) as f32 + 0.5 - ox);
+            let z = s.z.at_lanes(fx, fy);
+            // The `less` test, written so that a NaN depth fails it too;
+            // lanes past the span compare against -inf and fail.
+            let pass = z.lt(load(&band.zbuf[i..], n, f32::NEG_INFINITY));
+            if !pass.any() {
                 continue;
             }
-            let q = 1.0 / s.q.at(fx, fy);
-            let b = [s.u[0].at(fx, fy) * q, s.u[1].at(fx, fy) * q, s.u[2].at(fx, fy) * q];
-            let frag = Fragment { setup: s, fx, fy, inv_q: q };
-            let (linear, clamped) = shader.shade(tri, b, &frag);
-            band.zbuf[i] = z;
-            band.rgb[3 * i] = quantise(clamped.x);
-            band.rgb[3 * i + 1] = quantise(clamped.y);
-            band.rgb[3 * i + 2] = quantise(clamped.z);
-            if let Some(l) = band.linear.as_deref_mut() {
-                l[3 * i..3 * i + 3].copy_from_slice(&linear.to_array());
-            }
-            if let Some(d) = band.depth.as_deref_mut() {
-                d[i] = frag.attribute(VIEW_DEPTH);
-            }
-            if let Some(ids) = band.ids.as_deref_mut() {
-                ids[i] = tri.id();
-            }
-            if let Some(out) = band.bary.as_deref_mut() {
-                out[3 * i..3 * i + 3].copy_from_slice(&b);
-            }
-            if let Some(c) = band.colour.as_deref_mut() {
-                c[3 * i..3 * i + 3].copy_from_slice(&clamped.to_array());
+            let (inv_q, b) = if need_q {
+                let inv_q = Lanes::splat(1.0) / s.q.at_lanes(fx, fy);
+                (inv_q, [0, 1, 2].map(|k| s.u[k].at_lanes(fx, fy) * inv_q))
+            } else {
+                (Lanes::splat(0.0), [Lanes::splat(0.0); 3])
+            };
+            let px = Pixels { setup: s, fx, fy, inv_q, b };
+            let (linear, clamped) = shader.shade(tri, &px);
+            let view_depth = band.depth.is_some().then(|| px.attribute(VIEW_DEPTH));
+            for k in (0..n).filter(|&k| pass.0[k]) {
+                let i = i + k;
+                band.zbuf[i] = z.0[k];
+                band.rgb[3 * i] = quantise(clamped.x.0[k]);
+                band.rgb[3 * i + 1] = quantise(clamped.y.0[k]);
+                band.rgb[3 * i + 2] = quantise(clamped.z.0[k]);
+                if let Some(l) = band.linear.as_deref_mut() {
+                    l[3 * i..3 * i + 3].copy_from_slice(&[linear.x.0[k], linear.y.0[k], linear.z.0[k]]);
+                }
+                if let (Some(d), Some(v)) = (band.depth.as_deref_mut(), view_depth) {
+                    d[i] = v.0[k];
+                }
+                if let Some(ids) = band.ids.as_deref_mut() {
+                    ids[i] = tri.id();
+                }
+                if let Some(out) = band.bary.as_deref_mut() {
+                    out[3 * i..3 * i + 3].copy_from_slice(&[b[0].0[k], b[1].0[k], b[2].0[k]]);
+                }
+                if let Some(c) = band.colour.as_deref_mut() {
+                    c[3 * i..3 * i + 3].copy_from_slice(&[clamped.x.0[k], clamped.y.0[k], clamped.z.0[k]]);
+                }
             }
         }
     }

@@ -3,6 +3,7 @@
 //! planes that the span walker evaluates at pixel centres for perspective-
 //! correct barycentrics and depth.
 
+use crate::lanes::Lanes;
 use glam::{DVec3, DVec4};
 
 /// Sub-pixel precision: 8 bits, as GL implementations and Direct3D use.
@@ -218,6 +219,12 @@ impl Plane {
     #[inline(always)]
     pub fn at(&self, x: f32, y: f32) -> f32 {
         self.at_origin + self.dx * x + self.dy * y
+    }
+
+    /// `at` for a span step's pixels of one row.
+    #[inline(always)]
+    pub fn at_lanes(&self, x: Lanes, y: f32) -> Lanes {
+        Lanes::from_fn(|k| self.at(x.0[k], y))
     }
 }
 

@@ -1,0 +1,402 @@
+//! Numbers the lighting is written over: one `f32`, or `Lanes`, eight pixels
+//! at once. The lighting equations (lighting.rs, light.rs) are written once,
+//! generic over `Real`, so the per-vertex and per-triangle shading and the
+//! per-pixel span shading are the same code; per-lane conditions are selects,
+//! never branches, so that a span of eight pixels compiles to vector code.
+//!
+//! No operation is fused (no `mul_add`): the image is then the same bit for
+//! bit whichever instruction set the span loop was compiled for (render.rs
+//! picks AVX2 at run time where the CPU has it, SSE2 otherwise).
+
+use glam::Vec3;
+use std::ops::{Add, BitAnd, Div, Mul, Neg, Not, Sub};
+
+/// How many pixels a span step shades at once: one AVX2 register of f32.
+pub const LANES: usize = 8;
+
+/// A number, or a vector of numbers that the same code computes lane by lane.
+pub trait Real:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self>
+{
+    /// One flag per lane.
+    type Mask: Copy + BitAnd<Output = Self::Mask> + Not<Output = Self::Mask>;
+    fn splat(v: f32) -> Self;
+    fn sqrt(self) -> Self;
+    /// `f32::max`'s rule: a NaN lane takes the other operand.
+    fn max(self, other: Self) -> Self;
+    /// `f32::min`'s rule, likewise.
+    fn min(self, other: Self) -> Self;
+    fn gt(self, other: Self) -> Self::Mask;
+    fn lt(self, other: Self) -> Self::Mask;
+    fn le(self, other: Self) -> Self::Mask;
+    fn eq(self, other: Self) -> Self::Mask;
+    fn is_finite(self) -> Self::Mask;
+    /// Per lane, `a` where `m`, `b` elsewhere.
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// `self^p` for `self >= 0` and a `p >= 0` shared by all lanes, with
+    /// `0^0 = 1` as `f32::powf` has it.
+    fn powf(self, p: f32) -> Self;
+}
+
+impl Real for f32 {
+    type Mask = bool;
+    #[inline(always)]
+    fn splat(v: f32) -> f32 {
+        v
+    }
+    #[inline(always)]
+    fn sqrt(self) -> f32 {
+        f32::sqrt(self)
+    }
+    #[inline(always)]
+    fn max(self, other: f32) -> f32 {
+        f32::max(self, other)
+    }
+    #[inline(always)]
+    fn min(self, other: f32) -> f32 {
+        f32::min(self, other)
+    }
+    #[inline(always)]
+    fn gt(self, other: f32) -> bool {
+        self > other
+    }
+    #[inline(always)]
+    fn lt(self, other: f32) -> bool {
+        self < other
+    }
+    #[inline(always)]
+    fn le(self, other: f32) -> bool {
+        self <= other
+    }
+    #[inline(always)]
+    fn eq(self, other: f32) -> bool {
+        self == other
+    }
+    #[inline(always)]
+    fn is_finite(self) -> bool {
+        f32::is_finite(self)
+    }
+    #[inline(always)]
+    fn select(m: bool, a: f32, b: f32) -> f32 {
+        if m {
+            a
+        } else {
+            b
+        }
+    }
+    #[inline(always)]
+    fn powf(self, p: f32) -> f32 {
+        f32::powf(self, p)
+    }
+}
+
+/// Eight f32 lanes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lanes(pub [f32; LANES]);
+
+/// Eight lane flags.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Mask(pub [bool; LANES]);
+
+impl Mask {
+    #[inline(always)]
+    pub fn any(self) -> bool {
+        self.0.iter().fold(false, |a, &b| a | b)
+    }
+}
+
+impl BitAnd for Mask {
+    type Output = Mask;
+    #[inline(always)]
+    fn bitand(self, o: Mask) -> Mask {
+        Mask(std::array::from_fn(|k| self.0[k] & o.0[k]))
+    }
+}
+
+impl Not for Mask {
+    type Output = Mask;
+    #[inline(always)]
+    fn not(self) -> Mask {
+        Mask(self.0.map(|b| !b))
+    }
+}
+
+impl Lanes {
+    #[inline(always)]
+    pub fn from_fn(f: impl FnMut(usize) -> f32) -> Lanes {
+        Lanes(std::array::from_fn(f))
+    }
+    #[inline(always)]
+    fn map(self, f: impl Fn(f32) -> f32) -> Lanes {
+        Lanes(self.0.map(f))
+    }
+    #[inline(always)]
+    fn zip(self, o: Lanes, f: impl Fn(f32, f32) -> f32) -> Lanes {
+        Lanes(std::array::from_fn(|k| f(self.0[k], o.0[k])))
+    }
+    #[inline(always)]
+    fn test(self, o: Lanes, f: impl Fn(f32, f32) -> bool) -> Mask {
+        Mask(std::array::from_fn(|k| f(self.0[k], o.0[k])))
+    }
+}
+
+macro_rules! lane_op {
+    ($trait:ident, $method:ident, $op:tt) => {
+        impl $trait for Lanes {
+            type Output = Lanes;
+            #[inline(always)]
+            fn $method(self, o: Lanes) -> Lanes {
+                self.zip(o, |a, b| a $op b)
+            }
+        }
+    };
+}
+lane_op!(Add, add, +);
+lane_op!(Sub, sub, -);
+lane_op!(Mul, mul, *);
+lane_op!(Div, div, /);
+
+impl Neg for Lanes {
+    type Output = Lanes;
+    #[inline(always)]
+    fn neg(self) -> Lanes {
+        self.map(|a| -a)
+    }
+}
+
+impl Real for Lanes {
+    type Mask = Mask;
+    #[inline(always)]
+    fn splat(v: f32) -> Lanes {
+        Lanes([v; LANES])
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Lanes {
+        self.map(f32::sqrt)
+    }
+    #[inline(always)]
+    fn max(self, o: Lanes) -> Lanes {
+        // Written as a compare and select (one vector max), keeping f32::max's NaN rule.
+        self.zip(o, |a, b| if a > b || b.is_nan() { a } else { b })
+    }
+    #[inline(always)]
+    fn min(self, o: Lanes) -> Lanes {
+        self.zip(o, |a, b| if a < b || b.is_nan() { a } else { b })
+    }
+    #[inline(always)]
+    fn gt(self, o: Lanes) -> Mask {
+        self.test(o, |a, b| a > b)
+    }
+    #[inline(always)]
+    fn lt(self, o: Lanes) -> Mask {
+        self.test(o, |a, b| a < b)
+    }
+    #[inline(always)]
+    fn le(self, o: Lanes) -> Mask {
+        self.test(o, |a, b| a <= b)
+    }
+    #[inline(always)]
+    fn eq(self, o: Lanes) -> Mask {
+        self.test(o, |a, b| a == b)
+    }
+    #[inline(always)]
+    fn is_finite(self) -> Mask {
+        // |x| < inf is false for inf and NaN alike.
+        Mask(self.0.map(|a| a.abs() < f32::INFINITY))
+    }
+    #[inline(always)]
+    fn select(m: Mask, a: Lanes, b: Lanes) -> Lanes {
+        Lanes(std::array::from_fn(|k| if m.0[k] { a.0[k] } else { b.0[k] }))
+    }
+    #[inline(always)]
+    fn powf(self, p: f32) -> Lanes {
+        if p == 0.0 {
+            return Lanes::splat(1.0);
+        }
+        self.map(|x| if x > 0.0 { exp2(p * log2(x)) } else { 0.0 })
+    }
+}
+
+/// `log2(x)` for finite `x > 0`, to about 1e-7 absolute: `x = m 2^e` with
+/// `m` in [sqrt(1/2), sqrt(2)), and `log2 m = 2 atanh(t) / ln 2` for
+/// `t = (m - 1) / (m + 1)`, `|t| <= 0.172`, by its series to `t^9` (the
+/// first term left out, `t^11 / 11`, is below 4e-10). Branch-free, so that
+/// it vectorises.
+#[inline(always)]
+pub fn log2(x: f32) -> f32 {
+    // Subnormals: scale into the normal range first.
+    let tiny = x < f32::MIN_POSITIVE;
+    let x = if tiny { x * 16777216.0 } else { x };
+    let bits = x.to_bits();
+    let mut e = ((bits >> 23) as i32 - 127) as f32 - if tiny { 24.0 } else { 0.0 };
+    let mut m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
+    if m > std::f32::consts::SQRT_2 {
+        m *= 0.5;
+        e += 1.0;
+    }
+    let t = (m - 1.0) / (m + 1.0);
+    let t2 = t * t;
+    const C: [f32; 5] = [2.885_39, 0.961_796_7, 0.577_078, 0.412_198_57, 0.320_598_9];
+    e + t * (C[0] + t2 * (C[1] + t2 * (C[2] + t2 * (C[3] + t2 * C[4]))))
+}
+
+/// `2^y`, to about 2e-7 relative, 0 below 2^-126 and infinite from 2^127.5:
+/// `y = n + f` with `n` the nearest integer (by the 1.5 * 2^23 rounding
+/// trick, which needs no float-to-int conversion) and `|f| <= 1/2`, `2^f`
+/// by its Taylor series to `f^7` (the next term is below 6e-9).
+#[inline(always)]
+pub fn exp2(y: f32) -> f32 {
+    const ROUND: f32 = 12_582_912.0;
+    let y = y.clamp(-127.0, 128.0);
+    let n = (y + ROUND) - ROUND;
+    let f = y - n;
+    const C: [f32; 7] = [0.693_147_2, 0.240_226_5, 0.055_504_11, 0.009_618_129, 0.001_333_355_8, 1.540_353e-4, 1.525_273_4e-5];
+    let p = 1.0 + f * (C[0] + f * (C[1] + f * (C[2] + f * (C[3] + f * (C[4] + f * (C[5] + f * C[6]))))));
+    // 2^n by building the exponent bits: n + 127 lies in [0, 255] here.
+    let biased = (y + ROUND).to_bits().wrapping_sub(ROUND.to_bits()).wrapping_add(127);
+    if y <= -127.0 {
+        0.0
+    } else if y >= 128.0 {
+        f32::INFINITY
+    } else {
+        p * f32::from_bits(biased << 23)
+    }
+}
+
+/// A 3-vector of `Real`s: one point, or eight.
+#[derive(Clone, Copy, Debug)]
+pub struct V3<T> {
+    pub x: T,
+    pub y: T,
+    pub z: T,
+}
+
+impl<T: Real> V3<T> {
+    #[inline(always)]
+    pub fn splat(v: Vec3) -> V3<T> {
+        V3 { x: T::splat(v.x), y: T::splat(v.y), z: T::splat(v.z) }
+    }
+    /// glam's order of operations, so that the f32 instance is glam's result.
+    #[inline(always)]
+    pub fn dot(self, o: V3<T>) -> T {
+        self.x * o.x + self.y * o.y + self.z * o.z
+    }
+    #[inline(always)]
+    pub fn scale(self, s: T) -> V3<T> {
+        V3 { x: self.x * s, y: self.y * s, z: self.z * s }
+    }
+    #[inline(always)]
+    pub fn div(self, s: T) -> V3<T> {
+        V3 { x: self.x / s, y: self.y / s, z: self.z / s }
+    }
+    /// Component-wise product with a constant colour.
+    #[inline(always)]
+    pub fn tint(self, c: Vec3) -> V3<T> {
+        V3 { x: self.x * T::splat(c.x), y: self.y * T::splat(c.y), z: self.z * T::splat(c.z) }
+    }
+    #[inline(always)]
+    pub fn min(self, s: T) -> V3<T> {
+        V3 { x: self.x.min(s), y: self.y.min(s), z: self.z.min(s) }
+    }
+    #[inline(always)]
+    pub fn clamp01(self) -> V3<T> {
+        let (zero, one) = (T::splat(0.0), T::splat(1.0));
+        V3 { x: self.x.max(zero).min(one), y: self.y.max(zero).min(one), z: self.z.max(zero).min(one) }
+    }
+    #[inline(always)]
+    pub fn select(m: T::Mask, a: V3<T>, b: V3<T>) -> V3<T> {
+        V3 { x: T::select(m, a.x, b.x), y: T::select(m, a.y, b.y), z: T::select(m, a.z, b.z) }
+    }
+}
+
+impl<T: Real> Add for V3<T> {
+    type Output = V3<T>;
+    #[inline(always)]
+    fn add(self, o: V3<T>) -> V3<T> {
+        V3 { x: self.x + o.x, y: self.y + o.y, z: self.z + o.z }
+    }
+}
+
+impl<T: Real> Sub for V3<T> {
+    type Output = V3<T>;
+    #[inline(always)]
+    fn sub(self, o: V3<T>) -> V3<T> {
+        V3 { x: self.x - o.x, y: self.y - o.y, z: self.z - o.z }
+    }
+}
+
+impl<T: Real> Neg for V3<T> {
+    type Output = V3<T>;
+    #[inline(always)]
+    fn neg(self) -> V3<T> {
+        V3 { x: -self.x, y: -self.y, z: -self.z }
+    }
+}
+
+impl From<Vec3> for V3<f32> {
+    #[inline(always)]
+    fn from(v: Vec3) -> V3<f32> {
+        V3 { x: v.x, y: v.y, z: v.z }
+    }
+}
+
+impl From<V3<f32>> for Vec3 {
+    #[inline(always)]
+    fn from(v: V3<f32>) -> Vec3 {
+        Vec3::new(v.x, v.y, v.z)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_log2_and_exp2_match_libm() {
+        // From the subnormals to 1e6: log2 within 2e-7 of max(|log2 x|, 1)
+        // (f32's relative spacing is 1.2e-7), exp2 within 3e-7 relative.
+        let mut x = f32::from_bits(1);
+        while x < 1e6 {
+            assert!((log2(x) - x.log2()).abs() <= 2e-7 * x.log2().abs().max(1.0), "log2({x}) = {} vs {}", log2(x), x.log2());
+            x = (x * 1.013).max(f32::from_bits(x.to_bits() + 1));
+        }
+        let mut y = -126.0f32;
+        while y < 127.0 {
+            let (fast, exact) = (exp2(y), y.exp2());
+            assert!((fast - exact).abs() <= 3e-7 * exact, "exp2({y}) = {fast} vs {exact}");
+            y += 0.0371;
+        }
+        assert_eq!(exp2(0.0), 1.0);
+        assert_eq!(log2(1.0), 0.0);
+        assert_eq!(exp2(-1000.0), 0.0);
+        assert_eq!(exp2(1000.0), f32::INFINITY);
+    }
+
+    #[test]
+    fn lane_powf_matches_libm_where_the_lighting_uses_it() {
+        // Bases in [0, 1] (cosines, spot ramps), exponents 0 to 1e4: the
+        // relative error is about ln 2 times the error of p log2(x), that is
+        // ln 2 p |log2 x| 2e-7, plus exp2's 3e-7: small where the lighting
+        // is bright (x near 1), larger only on values far below a level.
+        for p in [0.0f32, 0.5, 1.0, 2.0, 7.3, 32.0, 128.0, 1e4] {
+            let base = Lanes::from_fn(|k| [0.0, 1e-30, 0.01, 0.3, 0.71, 0.95, 0.999_9, 1.0][k]);
+            let fast = base.powf(p);
+            for k in 0..LANES {
+                let exact = base.0[k].powf(p);
+                let tol = exact * (0.7 * p * base.0[k].max(1e-30).log2().abs() * 2.4e-7 + 1e-6) + 1e-37;
+                assert!((fast.0[k] - exact).abs() <= tol, "{}^{p} = {} vs {exact}", base.0[k], fast.0[k]);
+            }
+        }
+    }
+
+    #[test]
+    fn lane_min_max_keep_the_f32_nan_rule() {
+        let a = Lanes::from_fn(|k| if k % 2 == 0 { f32::NAN } else { k as f32 });
+        let b = Lanes::splat(3.0);
+        for k in 0..LANES {
+            assert_eq!(a.max(b).0[k], a.0[k].max(3.0));
+            assert_eq!(a.min(b).0[k], a.0[k].min(3.0));
+            assert_eq!(b.max(a).0[k], 3f32.max(a.0[k]));
+        }
+    }
+}
