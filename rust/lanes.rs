@@ -94,22 +94,43 @@ impl Real for f32 {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Lanes(pub [f32; LANES]);
 
-/// Eight lane flags.
+/// Eight lane flags, each all ones (true) or all zeros, as vector compares
+/// make them: selects are then bitwise and vectorise (`if` on a flag does not).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Mask(pub [bool; LANES]);
+pub struct Mask(pub [u32; LANES]);
 
 impl Mask {
     #[inline(always)]
     pub fn any(self) -> bool {
-        self.0.iter().fold(false, |a, &b| a | b)
+        self.0.iter().fold(0, |a, &b| a | b) != 0
     }
+    #[inline(always)]
+    pub fn get(self, k: usize) -> bool {
+        self.0[k] != 0
+    }
+}
+
+/// The flag of `c`: all ones or all zeros.
+#[inline(always)]
+fn flag(c: bool) -> u32 {
+    (c as u32).wrapping_neg()
+}
+
+/// `a` where the flag `m` is set, else `b`, bit by bit.
+#[inline(always)]
+fn pick(m: u32, a: f32, b: f32) -> f32 {
+    f32::from_bits((a.to_bits() & m) | (b.to_bits() & !m))
 }
 
 impl BitAnd for Mask {
     type Output = Mask;
     #[inline(always)]
     fn bitand(self, o: Mask) -> Mask {
-        Mask(std::array::from_fn(|k| self.0[k] & o.0[k]))
+        let mut m = self.0;
+        for k in 0..LANES {
+            m[k] &= o.0[k];
+        }
+        Mask(m)
     }
 }
 
@@ -117,26 +138,49 @@ impl Not for Mask {
     type Output = Mask;
     #[inline(always)]
     fn not(self) -> Mask {
-        Mask(self.0.map(|b| !b))
+        let mut m = self.0;
+        for b in &mut m {
+            *b = !*b;
+        }
+        Mask(m)
     }
 }
 
+// Every lane-wise operation is a plain loop over the lanes: LLVM vectorises
+// those reliably once inlined, where `array::map` and `array::from_fn` may
+// stay calls (then one lane at a time).
 impl Lanes {
     #[inline(always)]
-    pub fn from_fn(f: impl FnMut(usize) -> f32) -> Lanes {
-        Lanes(std::array::from_fn(f))
+    pub fn from_fn(f: impl Fn(usize) -> f32) -> Lanes {
+        let mut v = [0.0; LANES];
+        for (k, x) in v.iter_mut().enumerate() {
+            *x = f(k);
+        }
+        Lanes(v)
     }
     #[inline(always)]
     fn map(self, f: impl Fn(f32) -> f32) -> Lanes {
-        Lanes(self.0.map(f))
+        let mut v = self.0;
+        for x in &mut v {
+            *x = f(*x);
+        }
+        Lanes(v)
     }
     #[inline(always)]
     fn zip(self, o: Lanes, f: impl Fn(f32, f32) -> f32) -> Lanes {
-        Lanes(std::array::from_fn(|k| f(self.0[k], o.0[k])))
+        let mut v = self.0;
+        for k in 0..LANES {
+            v[k] = f(v[k], o.0[k]);
+        }
+        Lanes(v)
     }
     #[inline(always)]
     fn test(self, o: Lanes, f: impl Fn(f32, f32) -> bool) -> Mask {
-        Mask(std::array::from_fn(|k| f(self.0[k], o.0[k])))
+        let mut m = [0; LANES];
+        for k in 0..LANES {
+            m[k] = flag(f(self.0[k], o.0[k]));
+        }
+        Mask(m)
     }
 }
 
@@ -177,11 +221,11 @@ impl Real for Lanes {
     #[inline(always)]
     fn max(self, o: Lanes) -> Lanes {
         // Written as a compare and select (one vector max), keeping f32::max's NaN rule.
-        self.zip(o, |a, b| if a > b || b.is_nan() { a } else { b })
+        self.zip(o, |a, b| pick(flag(a > b || b.is_nan()), a, b))
     }
     #[inline(always)]
     fn min(self, o: Lanes) -> Lanes {
-        self.zip(o, |a, b| if a < b || b.is_nan() { a } else { b })
+        self.zip(o, |a, b| pick(flag(a < b || b.is_nan()), a, b))
     }
     #[inline(always)]
     fn gt(self, o: Lanes) -> Mask {
@@ -202,18 +246,22 @@ impl Real for Lanes {
     #[inline(always)]
     fn is_finite(self) -> Mask {
         // |x| < inf is false for inf and NaN alike.
-        Mask(self.0.map(|a| a.abs() < f32::INFINITY))
+        self.test(Lanes::splat(f32::INFINITY), |a, inf| a.abs() < inf)
     }
     #[inline(always)]
     fn select(m: Mask, a: Lanes, b: Lanes) -> Lanes {
-        Lanes(std::array::from_fn(|k| if m.0[k] { a.0[k] } else { b.0[k] }))
+        let mut v = b.0;
+        for k in 0..LANES {
+            v[k] = pick(m.0[k], a.0[k], v[k]);
+        }
+        Lanes(v)
     }
     #[inline(always)]
     fn powf(self, p: f32) -> Lanes {
         if p == 0.0 {
             return Lanes::splat(1.0);
         }
-        self.map(|x| if x > 0.0 { exp2(p * log2(x)) } else { 0.0 })
+        self.map(|x| pick(flag(x > 0.0), exp2(p * log2(x)), 0.0))
     }
 }
 
@@ -225,15 +273,13 @@ impl Real for Lanes {
 #[inline(always)]
 pub fn log2(x: f32) -> f32 {
     // Subnormals: scale into the normal range first.
-    let tiny = x < f32::MIN_POSITIVE;
-    let x = if tiny { x * 16777216.0 } else { x };
+    let tiny = flag(x < f32::MIN_POSITIVE);
+    let x = pick(tiny, x * 16777216.0, x);
     let bits = x.to_bits();
-    let mut e = ((bits >> 23) as i32 - 127) as f32 - if tiny { 24.0 } else { 0.0 };
-    let mut m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
-    if m > std::f32::consts::SQRT_2 {
-        m *= 0.5;
-        e += 1.0;
-    }
+    let e = ((bits >> 23) as i32 - 127) as f32 - pick(tiny, 24.0, 0.0);
+    let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
+    let big = flag(m > std::f32::consts::SQRT_2);
+    let (m, e) = (pick(big, m * 0.5, m), e + pick(big, 1.0, 0.0));
     let t = (m - 1.0) / (m + 1.0);
     let t2 = t * t;
     const C: [f32; 5] = [2.885_39, 0.961_796_7, 0.577_078, 0.412_198_57, 0.320_598_9];
@@ -247,20 +293,15 @@ pub fn log2(x: f32) -> f32 {
 #[inline(always)]
 pub fn exp2(y: f32) -> f32 {
     const ROUND: f32 = 12_582_912.0;
-    let y = y.clamp(-127.0, 128.0);
+    // max/min, not clamp: they vectorise (and y is never NaN here).
+    let y = y.max(-127.0).min(128.0);
     let n = (y + ROUND) - ROUND;
     let f = y - n;
     const C: [f32; 7] = [0.693_147_2, 0.240_226_5, 0.055_504_11, 0.009_618_129, 0.001_333_355_8, 1.540_353e-4, 1.525_273_4e-5];
     let p = 1.0 + f * (C[0] + f * (C[1] + f * (C[2] + f * (C[3] + f * (C[4] + f * (C[5] + f * C[6]))))));
     // 2^n by building the exponent bits: n + 127 lies in [0, 255] here.
     let biased = (y + ROUND).to_bits().wrapping_sub(ROUND.to_bits()).wrapping_add(127);
-    if y <= -127.0 {
-        0.0
-    } else if y >= 128.0 {
-        f32::INFINITY
-    } else {
-        p * f32::from_bits(biased << 23)
-    }
+    pick(flag(y <= -127.0), 0.0, pick(flag(y >= 128.0), f32::INFINITY, p * f32::from_bits(biased << 23)))
 }
 
 /// A 3-vector of `Real`s: one point, or eight.

@@ -144,14 +144,14 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
             }
             let (inv_q, b) = if need_q {
                 let inv_q = Lanes::splat(1.0) / s.q.at_lanes(fx, fy);
-                (inv_q, [0, 1, 2].map(|k| s.u[k].at_lanes(fx, fy) * inv_q))
+                (inv_q, [s.u[0].at_lanes(fx, fy) * inv_q, s.u[1].at_lanes(fx, fy) * inv_q, s.u[2].at_lanes(fx, fy) * inv_q])
             } else {
                 (Lanes::splat(0.0), [Lanes::splat(0.0); 3])
             };
             let px = Pixels { setup: s, fx, fy, inv_q, b };
             let (linear, clamped) = shader.shade(tri, &px);
             let view_depth = band.depth.is_some().then(|| px.attribute(VIEW_DEPTH));
-            for k in (0..n).filter(|&k| pass.0[k]) {
+            for k in (0..n).filter(|&k| pass.get(k)) {
                 let i = i + k;
                 band.zbuf[i] = z.0[k];
                 band.rgb[3 * i] = quantise(clamped.x.0[k]);
