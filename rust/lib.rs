@@ -8,6 +8,7 @@ pub mod camera;
 pub mod clip;
 pub mod environment;
 pub mod error;
+pub mod floor;
 pub mod frame;
 pub mod light;
 pub mod lanes;

@@ -1161,6 +1161,26 @@ fn write_gif(py: Python<'_>, path: PathBuf, frames: Vec<Bound<'_, PyAny>>, delay
     py.allow_threads(|| encode_gif(w, h, &data, delay_ms).and_then(|gif| write_atomically(&path, &gif))).map_err(to_py)
 }
 
+/// Benchmark floor (benches/bench_render.py): seconds each of `repeats`
+/// full-screen shading passes took, SPEC.md's lighting with the renderer's
+/// code over precomputed positions and normals of a sphere filling a
+/// `width` x `height` frame, the default material, a global ambient of 0.2,
+/// one white point light at `light` and a local viewer at `eye`.
+#[pyfunction]
+#[pyo3(signature = (width, height, light, eye, threads=None, repeats=7))]
+fn _time_shading_floor(py: Python<'_>, width: usize, height: usize, light: [f32; 3], eye: [f32; 3], threads: Option<usize>, repeats: usize) -> PyResult<Vec<f64>> {
+    crate::render::check_size(width as u32, height as u32).map_err(to_py)?;
+    let white = LightColours { ambient: Vec3::ZERO, diffuse: Vec3::ONE, specular: Vec3::ONE };
+    let point = Light::point(Vec3::from(light), Attenuation::NONE, None, white).map_err(invalid)?;
+    let lights = crate::lighting::Lights { global_ambient: Vec3::splat(0.2), lights: vec![point] };
+    let viewer = crate::lighting::Viewer::Local(Vec3::from(eye));
+    py.allow_threads(|| {
+        let inputs = crate::floor::ShadeInputs::sphere(width, height);
+        crate::floor::time_shading(&inputs, &Material::default(), &lights, SpecularModel::Blinn, viewer, threads, repeats)
+    })
+    .map_err(to_py)
+}
+
 #[pymodule]
 fn _raster(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyMaterial>()?;
@@ -1174,6 +1194,7 @@ fn _raster(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyFrame>()?;
     m.add_function(wrap_pyfunction!(py_write_png, m)?)?;
     m.add_function(wrap_pyfunction!(write_gif, m)?)?;
+    m.add_function(wrap_pyfunction!(_time_shading_floor, m)?)?;
     m.add("ObjError", m.py().get_type::<ObjError>())?;
     m.add("IOR_PRESETS", refraction::PRESETS.into_iter().collect::<std::collections::HashMap<_, _>>())?;
     Ok(())

@@ -145,7 +145,7 @@ pub fn check_size(width: u32, height: u32) -> Result<()> {
 }
 
 /// A rayon pool of `threads` workers (default: all cores), kept for reuse.
-fn thread_pool(threads: Option<usize>) -> Result<Arc<rayon::ThreadPool>> {
+pub(crate) fn thread_pool(threads: Option<usize>) -> Result<Arc<rayon::ThreadPool>> {
     static POOLS: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(Vec::new());
     let n = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     if n == 0 || n > 1024 {

@@ -104,6 +104,19 @@ pub fn quantise(c: f32) -> u8 {
     (c.clamp(0.0, 1.0) * 255.0 + 0.5) as u8
 }
 
+/// `quantise` of each lane, computed as vector code: the clamp leaves
+/// [0.5, 255.5], where the unchecked conversion is exact truncation.
+#[inline(always)]
+pub fn quantise_lanes(c: Lanes) -> [u8; LANES] {
+    let v = (c.max(Lanes::splat(0.0)).min(Lanes::splat(1.0)) * Lanes::splat(255.0) + Lanes::splat(0.5)).0;
+    let mut q = [0u8; LANES];
+    for k in 0..LANES {
+        // SAFETY: v[k] is finite and in [0.5, 255.5] (max/min map NaN to 0).
+        q[k] = unsafe { v[k].to_int_unchecked::<i32>() } as u8;
+    }
+    q
+}
+
 /// The first `n` values of `buf` as lanes, the rest `fill`.
 #[inline(always)]
 fn load(buf: &[f32], n: usize, fill: f32) -> Lanes {
@@ -126,6 +139,8 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
         return;
     }
     let need_q = S::WEIGHTS || band.depth.is_some() || band.bary.is_some();
+    // Outputs beyond colour and depth test, decided once a triangle.
+    let extras = band.linear.is_some() || band.depth.is_some() || band.ids.is_some() || band.bary.is_some() || band.colour.is_some();
     let mut walk = s.coverage.walk(first as i32);
     for y in first..=last {
         let (x0, x1) = walk.next_span();
@@ -134,7 +149,10 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
         for x in (x0 as usize..x1 as usize).step_by(LANES) {
             let n = (x1 as usize - x).min(LANES);
             let i = row + x;
-            let fx = Lanes::from_fn(|k| (x + k) as f32 + 0.5 - ox);
+            // (x + k) as f32, with one integer conversion a step (integers
+            // below 2^24 add exactly), then the same roundings as `Plane::at`'s callers.
+            let x_f = x as f32;
+            let fx = Lanes::from_fn(|k| (x_f + k as f32) + 0.5 - ox);
             let z = s.z.at_lanes(fx, fy);
             // The `less` test, written so that a NaN depth fails it too;
             // lanes past the span compare against -inf and fail.
@@ -150,13 +168,18 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
             };
             let px = Pixels { setup: s, fx, fy, inv_q, b };
             let (linear, clamped) = shader.shade(tri, &px);
-            let view_depth = band.depth.is_some().then(|| px.attribute(VIEW_DEPTH));
+            let (r, g, bl) = (quantise_lanes(clamped.x), quantise_lanes(clamped.y), quantise_lanes(clamped.z));
             for k in (0..n).filter(|&k| pass.get(k)) {
                 let i = i + k;
                 band.zbuf[i] = z.0[k];
-                band.rgb[3 * i] = quantise(clamped.x.0[k]);
-                band.rgb[3 * i + 1] = quantise(clamped.y.0[k]);
-                band.rgb[3 * i + 2] = quantise(clamped.z.0[k]);
+                band.rgb[3 * i..3 * i + 3].copy_from_slice(&[r[k], g[k], bl[k]]);
+            }
+            if !extras {
+                continue;
+            }
+            let view_depth = band.depth.is_some().then(|| px.attribute(VIEW_DEPTH));
+            for k in (0..n).filter(|&k| pass.get(k)) {
+                let i = i + k;
                 if let Some(l) = band.linear.as_deref_mut() {
                     l[3 * i..3 * i + 3].copy_from_slice(&[linear.x.0[k], linear.y.0[k], linear.z.0[k]]);
                 }

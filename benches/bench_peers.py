@@ -1,0 +1,255 @@
+"""Issue 6's comparison: raster against Mesa's llvmpipe on the same scenes, in
+one process, with the floors of this machine measured beside them.
+
+For each mesh and cell (512x512 Phong; 1920x1080 flat, Gouraud, Phong) it
+times ``Scene.render`` from Python up to the NumPy array in hand, and
+llvmpipe (``raster.peers``: moderngl over headless EGL, GLSL implementing
+SPEC.md, readback into NumPy included) with ``LP_NUM_THREADS`` equal to
+raster's thread count; median of warm runs each, and the ratio llvmpipe /
+raster (above 1: raster is faster). Where Mesa is missing the llvmpipe
+columns say why and the rest still runs.
+
+Floors, same process: a clear (``render`` of a scene with no meshes: the
+buffers, the clear and the NumPy hand-over), the full-screen shading pass of
+``raster._raster._time_shading_floor`` (the renderer's own lighting code over
+precomputed inputs), and the triangle-setup cost of a mesh (``dry_run``:
+vertex stage, clipping, setup, binning, no pixels). The goals of issue 6 are
+checked against them: a full-screen Phong sphere within 2x of the shading
+floor; the bunny at 1080p in Phong within 2x of clear + the floor's cost for
+the bunny's covered pixels + its setup cost.
+
+Then the span loop's instruction sets: the same 1080p cells with the
+run-time AVX2 dispatch and with ``RASTER_SIMD=baseline`` (SSE2, what the
+default build targets), each in a fresh process.
+
+    python benches/bench_peers.py --out docs/peers.md [--threads 2] [--runs 7]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Optional
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import REPO, cpu_model, git_revision, key_light, load_average, mem_total, usable_cores  # noqa: E402
+
+MODELS = REPO.parent / "shared" / "models"
+MESHES = [
+    ("sphere, 960", ("sphere", (32, 16))),
+    ("sphere, 20,224", ("sphere", (128, 80))),
+    ("sphere, 306,176", ("sphere", (512, 300))),
+    ("Stanford bunny, 69,451", ("obj", "stanford-bunny.obj")),
+    ("Armadillo, 345,944", ("obj", "armadillo.obj")),
+]
+CELLS = [((512, 512), "phong"), ((1920, 1080), "flat"), ((1920, 1080), "gouraud"), ((1920, 1080), "phong")]
+
+
+def median_ms(fn: Callable[[], Any], warmup: int, runs: int) -> float:
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(runs):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return 1e3 * statistics.median(times)
+
+
+def build(kind: str, arg: Any) -> Any:
+    import raster
+
+    if kind == "sphere":
+        return raster.Mesh.uv_sphere(1.0, *arg)
+    path = MODELS / arg
+    return raster.Mesh.from_obj(path) if path.exists() else None
+
+
+def measure(threads: int, warmup: int, runs: int, peers: bool) -> Dict[str, Any]:
+    """Every timing of this process: raster's cells, llvmpipe's, the floors."""
+    import numpy as np
+    import raster
+
+    gl, gl_why = None, None
+    if peers:
+        try:
+            import raster.peers
+
+            gl = raster.peers.llvmpipe(threads)
+        except Exception as e:  # PeerUnavailable, or a broken Mesa install
+            gl_why = str(e)
+    out: Dict[str, Any] = {"rows": [], "gl": gl.describe() if gl else None, "gl_why": gl_why}
+    for label, (kind, arg) in MESHES:
+        mesh = build(kind, arg)
+        row: Dict[str, Any] = {"mesh": label, "cells": []}
+        if mesh is None:
+            row["missing"] = f"{arg} not found in {MODELS}"
+            out["rows"].append(row)
+            continue
+        for (w, h), shading in CELLS:
+            camera = raster.Camera.fit(mesh, aspect=w / h)
+            scene = raster.Scene(lights=[key_light(camera)])
+            scene.add(mesh)
+            cell = {"size": [w, h], "shading": shading}
+            cell["raster_ms"] = median_ms(lambda: np.asarray(scene.render(camera, w, h, shading=shading, threads=threads)), warmup, runs)
+            if gl is not None:
+                glscene = gl.scene(scene)
+                cell["gl_ms"] = median_ms(lambda: glscene.render(camera, w, h, shading=shading), warmup, runs)
+                ours, theirs = scene.render(camera, w, h, shading=shading, threads=threads).rgb, glscene.render(camera, w, h, shading=shading).rgb
+                cell["max_levels_vs_gl"] = int(np.abs(ours.astype(int) - theirs.astype(int)).max())
+                cell["within_one_vs_gl"] = float((np.abs(ours.astype(int) - theirs.astype(int)) <= 1).mean())
+                glscene.release()
+            if (w, h) == (1920, 1080) and shading == "phong":
+                cell["setup_ms"] = median_ms(lambda: scene.render(camera, w, h, shading=shading, threads=threads, dry_run=True), warmup, runs)
+                cell["covered"] = float(np.isfinite(scene.render(camera, w, h, shading=shading, threads=threads, depth=True).depth).mean())
+            row["cells"].append(cell)
+        out["rows"].append(row)
+    floors: Dict[str, Any] = {}
+    empty = raster.Scene()
+    cam = raster.Camera.perspective((0, 0, 4))
+    for w, h in ((512, 512), (1920, 1080)):
+        floors[f"clear_{w}x{h}_ms"] = median_ms(lambda: np.asarray(empty.render(cam, w, h, threads=threads)), warmup, runs)
+        shading = raster._raster._time_shading_floor(w, h, (3.0, 3.0, 3.0), (0.0, 0.0, 4.0), threads=threads, repeats=warmup + runs)
+        floors[f"shading_{w}x{h}_ms"] = 1e3 * statistics.median(shading[warmup:])
+    # Full-screen Phong: a sphere filling the 1080p frame (the camera inside its bounding cone).
+    sphere = raster.Mesh.uv_sphere(1.0, 32, 16)
+    close = raster.Camera.perspective((0, 0, 1.6), fov=60.0)
+    scene = raster.Scene(lights=[key_light(close)])
+    scene.add(sphere)
+    floors["fullscreen_phong_ms"] = median_ms(lambda: np.asarray(scene.render(close, 1920, 1080, shading="phong", threads=threads)), warmup, runs)
+    floors["fullscreen_covered"] = float(np.isfinite(scene.render(close, 1920, 1080, depth=True, threads=threads).depth).mean())
+    out["floors"] = floors
+    return out
+
+
+def isa_child(threads: int, warmup: int, runs: int) -> Dict[str, float]:
+    """Raster's 1080p cells only (for the instruction-set table)."""
+    import numpy as np
+    import raster
+
+    times = {}
+    for label, (kind, arg) in MESHES:
+        mesh = build(kind, arg)
+        if mesh is None:
+            continue
+        for shading in ("flat", "gouraud", "phong"):
+            camera = raster.Camera.fit(mesh, aspect=1920 / 1080)
+            scene = raster.Scene(lights=[key_light(camera)])
+            scene.add(mesh)
+            times[f"{label}|{shading}"] = median_ms(lambda: np.asarray(scene.render(camera, 1920, 1080, shading=shading, threads=threads)), warmup, runs)
+    return times
+
+
+def run_isa(threads: int, warmup: int, runs: int, simd: Optional[str]) -> Dict[str, float]:
+    env = dict(os.environ)
+    env.pop("RASTER_SIMD", None)
+    if simd:
+        env["RASTER_SIMD"] = simd
+    cmd = [sys.executable, __file__, "--isa-child", "--threads", str(threads), "--runs", str(runs), "--warmup", str(warmup)]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    return json.loads(done.stdout)
+
+
+def report(args: argparse.Namespace, data: Dict[str, Any], isa: Dict[str, Dict[str, float]], started: str, load_before: str) -> str:
+    t = args.threads
+    lines = [
+        "# raster against llvmpipe, and against this machine's floors",
+        "",
+        f"Produced by `python benches/bench_peers.py --out {args.out} --threads {t} --runs {args.runs}` (module docstring: what each number is).",
+        "",
+        "## Machine and run",
+        "",
+        f"- CPU: {cpu_model()}; {usable_cores()} usable cores; memory {mem_total()}",
+        f"- OS: {platform.platform()}; Python {platform.python_version()}",
+        f"- raster: git {git_revision()}",
+        f"- llvmpipe: {data['gl'] or 'not measured: ' + str(data['gl_why'])}",
+        f"- Threads: raster `threads={t}`, llvmpipe `LP_NUM_THREADS={t}`; median of {args.runs} warm runs after {args.warmup} warm-up(s)",
+        f"- Started {started}; load average before {load_before}, after {load_average()}",
+        "",
+        "## Milliseconds per frame, and llvmpipe / raster (above 1: raster is faster; issue 6 asks for 3)",
+        "",
+        "| mesh (triangles) | " + " | ".join(f"{w}x{h} {s}" for (w, h), s in CELLS) + " |",
+        "|---|" + "---:|" * len(CELLS),
+    ]
+    for row in data["rows"]:
+        if "missing" in row:
+            lines.append(f"| {row['mesh']} | " + " | ".join(["skipped: " + row["missing"]] + [""] * (len(CELLS) - 1)) + " |")
+            continue
+        cells = []
+        for c in row["cells"]:
+            text = f"{c['raster_ms']:.1f}"
+            if "gl_ms" in c:
+                text += f" vs {c['gl_ms']:.1f}: **{c['gl_ms'] / c['raster_ms']:.2f}x**"
+            cells.append(text)
+        lines.append(f"| {row['mesh']} | " + " | ".join(cells) + " |")
+    if data["gl"]:
+        lines += ["", "Agreement of the two 8-bit images, per cell (max level difference; share of channel values within 1 level):", ""]
+        for row in data["rows"]:
+            if "missing" not in row:
+                lines.append(f"- {row['mesh']}: " + "; ".join(f"{w}x{h} {s}: {c['max_levels_vs_gl']}, {100 * c['within_one_vs_gl']:.2f}%" for c, ((w, h), s) in zip(row["cells"], CELLS)))
+    f = data["floors"]
+    lines += [
+        "",
+        "## Floors (same process)",
+        "",
+        "| what | 512x512 | 1920x1080 |",
+        "|---|---:|---:|",
+        f"| clear: `render` of an empty scene | {f['clear_512x512_ms']:.2f} | {f['clear_1920x1080_ms']:.2f} |",
+        f"| full-screen shading pass, precomputed inputs | {f['shading_512x512_ms']:.2f} | {f['shading_1920x1080_ms']:.2f} |",
+        "",
+        f"- Full-screen Phong (a 960-triangle sphere covering {100 * f['fullscreen_covered']:.0f}% of the 1080p frame): "
+        f"{f['fullscreen_phong_ms']:.2f} ms, **{f['fullscreen_phong_ms'] / f['shading_1920x1080_ms']:.2f}x** the shading floor (goal: at most 2x).",
+    ]
+    bunny = next((r for r in data["rows"] if r["mesh"].startswith("Stanford") and "missing" not in r), None)
+    if bunny:
+        c = bunny["cells"][3]
+        bound = f["clear_1920x1080_ms"] + c["covered"] * f["shading_1920x1080_ms"] + c["setup_ms"]
+        lines.append(
+            f"- Bunny 1080p Phong: {c['raster_ms']:.2f} ms against clear {f['clear_1920x1080_ms']:.2f} + shading floor for its {100 * c['covered']:.1f}% covered "
+            f"{c['covered'] * f['shading_1920x1080_ms']:.2f} + setup (`dry_run`) {c['setup_ms']:.2f} = {bound:.2f} ms: **{c['raster_ms'] / bound:.2f}x** (goal: at most 2x)."
+        )
+    lines += [
+        "",
+        "## The span loop's instruction set (1920x1080, ms; each column a fresh process)",
+        "",
+        "| mesh | mode | AVX2 (run-time dispatch, the default) | SSE2 (`RASTER_SIMD=baseline`) | SSE2 / AVX2 |",
+        "|---|---|---:|---:|---:|",
+    ]
+    for key, auto_ms in isa["auto"].items():
+        mesh, mode = key.split("|")
+        base = isa["baseline"][key]
+        lines.append(f"| {mesh} | {mode} | {auto_ms:.1f} | {base:.1f} | {base / auto_ms:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    p = argparse.ArgumentParser(description="raster against llvmpipe and this machine's floors (issue 6)")
+    p.add_argument("--out", default=str(REPO / "docs" / "peers.md"))
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--runs", type=int, default=7)
+    p.add_argument("--warmup", type=int, default=2)
+    p.add_argument("--no-peers", action="store_true", help="leave llvmpipe out")
+    p.add_argument("--isa-child", action="store_true", help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    if args.isa_child:
+        print(json.dumps(isa_child(args.threads, args.warmup, args.runs)))
+        return 0
+    started, load_before = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"), load_average()
+    data = measure(args.threads, args.warmup, args.runs, not args.no_peers)
+    isa = {"auto": run_isa(args.threads, args.warmup, args.runs, None), "baseline": run_isa(args.threads, args.warmup, args.runs, "baseline")}
+    text = report(args, data, isa, started, load_before)
+    Path(args.out).write_text(text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,115 @@
+//! The speed floor of per-pixel shading (issue 6's benchmark): SPEC.md's
+//! lighting over inputs that are already interpolated, a full screen of
+//! them, with nothing else of the pipeline. It runs the renderer's own code
+//! (`lighting::shade` over `Lanes`, `quantise`), compiled for the same
+//! instruction set (render.rs's `Isa`), so the benchmark's ratio of a
+//! render to this floor is what triangle setup, span walking, the depth
+//! test and interpolation cost on top.
+
+use crate::lanes::{Lanes, LANES, V3};
+use crate::light::Material;
+use crate::lighting::{shade, Lights, SpecularModel, Viewer};
+use crate::raster::scan::quantise_lanes;
+use crate::render::{thread_pool, Isa};
+use crate::error::Result;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Per-pixel inputs, structure of arrays, `LANES` pixels a chunk: world
+/// position and unit normal.
+pub struct ShadeInputs {
+    pub p: Vec<[[f32; LANES]; 3]>,
+    pub n: Vec<[[f32; LANES]; 3]>,
+}
+
+impl ShadeInputs {
+    /// A `width` x `height` screen of points on the unit sphere seen from +z,
+    /// the sphere filling the frame (the benchmark's full-screen case).
+    pub fn sphere(width: usize, height: usize) -> ShadeInputs {
+        let count = (width * height).div_ceil(LANES);
+        let mut inputs = ShadeInputs { p: vec![[[0.0; LANES]; 3]; count], n: vec![[[0.0; LANES]; 3]; count] };
+        for i in 0..count * LANES {
+            let (x, y) = ((i % width) as f32 / width as f32 * 2.0 - 1.0, 1.0 - (i / width) as f32 / height as f32 * 2.0);
+            let r2 = (x * x + y * y).min(1.0);
+            let v = [x / (1.0 + r2).sqrt(), y / (1.0 + r2).sqrt(), ((1.0 - r2) / (1.0 + r2)).sqrt()];
+            let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            for c in 0..3 {
+                inputs.p[i / LANES][c][i % LANES] = v[c];
+                inputs.n[i / LANES][c][i % LANES] = v[c] / len;
+            }
+        }
+        inputs
+    }
+}
+
+/// Shade every input chunk and write 8-bit colour.
+#[inline(always)]
+fn pass(inputs: &ShadeInputs, m: &Material, lights: &Lights, model: SpecularModel, viewer: Viewer, rgb: &mut [u8], first: usize) {
+    for (k, out) in rgb.chunks_exact_mut(3 * LANES).enumerate() {
+        let (p, n) = (&inputs.p[first + k], &inputs.n[first + k]);
+        let p = V3 { x: Lanes(p[0]), y: Lanes(p[1]), z: Lanes(p[2]) };
+        let n = V3 { x: Lanes(n[0]), y: Lanes(n[1]), z: Lanes(n[2]) };
+        let c = shade(m, lights, model, p, n, viewer.at_points(p)).clamp01();
+        let (r, g, b) = (quantise_lanes(c.x), quantise_lanes(c.y), quantise_lanes(c.z));
+        for l in 0..LANES {
+            out[3 * l..3 * l + 3].copy_from_slice(&[r[l], g[l], b[l]]);
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn pass_avx2(inputs: &ShadeInputs, m: &Material, lights: &Lights, model: SpecularModel, viewer: Viewer, rgb: &mut [u8], first: usize) {
+    pass(inputs, m, lights, model, viewer, rgb, first)
+}
+
+/// Seconds each of `repeats` full passes took on `threads` threads (rows of
+/// chunks shared out like the renderer's bands).
+pub fn time_shading(inputs: &ShadeInputs, m: &Material, lights: &Lights, model: SpecularModel, viewer: Viewer, threads: Option<usize>, repeats: usize) -> Result<Vec<f64>> {
+    let isa = Isa::detect();
+    let mut rgb = vec![0u8; inputs.p.len() * 3 * LANES];
+    const CHUNKS_PER_JOB: usize = 256;
+    thread_pool(threads)?.install(|| {
+        Ok((0..repeats)
+            .map(|_| {
+                let start = Instant::now();
+                rgb.par_chunks_mut(3 * LANES * CHUNKS_PER_JOB).enumerate().for_each(|(j, out)| match isa {
+                    // SAFETY: Isa::Avx2 is only detected where the CPU has AVX2.
+                    #[cfg(target_arch = "x86_64")]
+                    Isa::Avx2 => unsafe { pass_avx2(inputs, m, lights, model, viewer, out, j * CHUNKS_PER_JOB) },
+                    _ => pass(inputs, m, lights, model, viewer, out, j * CHUNKS_PER_JOB),
+                });
+                start.elapsed().as_secs_f64()
+            })
+            .collect())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::light::{Light, LightColours};
+    use glam::Vec3;
+
+    #[test]
+    fn the_floor_pass_computes_the_lighting_it_times() {
+        // One chunk by hand: the pass must write what shade_point gives at the
+        // same inputs (within the lanes' powf, a fraction of a level).
+        let inputs = ShadeInputs::sphere(16, 4);
+        let m = Material::default();
+        let white = LightColours { ambient: Vec3::ZERO, diffuse: Vec3::ONE, specular: Vec3::ONE };
+        let lights = Lights { global_ambient: Vec3::splat(0.2), lights: vec![Light::point(Vec3::new(2.0, 2.0, 3.0), crate::light::Attenuation::NONE, None, white).unwrap()] };
+        let viewer = Viewer::Local(Vec3::new(0.0, 0.0, 4.0));
+        let mut rgb = vec![0u8; 16 * 4 * 3];
+        pass(&inputs, &m, &lights, SpecularModel::Blinn, viewer, &mut rgb, 0);
+        for i in 0..16 * 4 {
+            let p = Vec3::from_array([0, 1, 2].map(|c| inputs.p[i / LANES][c][i % LANES]));
+            let n = Vec3::from_array([0, 1, 2].map(|c| inputs.n[i / LANES][c][i % LANES]));
+            let c = crate::lighting::shade_point(&m, &lights, SpecularModel::Blinn, p, n, viewer.at(p)).to_array().map(crate::raster::scan::quantise);
+            for k in 0..3 {
+                assert!((rgb[3 * i + k] as i32 - c[k] as i32).abs() <= 1, "pixel {i}: {:?} vs {c:?}", &rgb[3 * i..3 * i + 3]);
+            }
+        }
+        assert!(time_shading(&inputs, &m, &lights, SpecularModel::Blinn, viewer, Some(1), 2).unwrap().len() == 2);
+    }
+}
