@@ -371,27 +371,30 @@ impl Isa {
     }
 }
 
-/// Walk one band's triangles with the shader of each triangle's mode:
-/// chosen once per triangle, never per pixel.
+/// Each triangle binned to band `bi`, in submission order, until `cancel` is set.
 #[inline(always)]
-fn scan_band(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool) {
-    let phong = PhongShader(ctx);
+fn for_each_in_band<'c>(bi: usize, chunks: &'c [ChunkWork], cancel: &AtomicBool, mut f: impl FnMut(&'c Triangle)) {
     for work in chunks {
         for (k, &t) in work.bins[bi].iter().enumerate() {
             if k % CANCEL_EVERY == 0 && cancel.load(Ordering::Relaxed) {
                 return;
             }
-            let tri = &work.tris[t as usize];
-            if tri.transparent {
-                continue;
-            }
-            match tri.mode {
-                ShadingMode::Flat => scan_triangle(tri, &FlatShader, band),
-                ShadingMode::Gouraud => scan_triangle(tri, &GouraudShader, band),
-                ShadingMode::Phong | ShadingMode::Auto => scan_triangle(tri, &phong, band),
-            }
+            f(&work.tris[t as usize]);
         }
     }
+}
+
+/// Walk one band's opaque triangles with the shader of each triangle's mode:
+/// chosen once per triangle, never per pixel.
+#[inline(always)]
+fn scan_band(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool) {
+    let phong = PhongShader(ctx);
+    for_each_in_band(bi, chunks, cancel, |tri| match tri.mode {
+        _ if tri.transparent => {}
+        ShadingMode::Flat => scan_triangle(tri, &FlatShader, band),
+        ShadingMode::Gouraud => scan_triangle(tri, &GouraudShader, band),
+        ShadingMode::Phong | ShadingMode::Auto => scan_triangle(tri, &phong, band),
+    });
 }
 
 /// `scan_band` compiled for AVX2: everything it calls is inlined into it.
@@ -416,18 +419,12 @@ fn scan_bands(bands: &mut [Band], chunks: &[ChunkWork], ctx: &ShadeContext, canc
 /// `first_glass` is the item's first material in the scene's glass table.
 fn scan_transparent<'a>(layers: &mut [(Band<'a>, Band<'a>)], chunks: &[ChunkWork], first_glass: usize, cancel: &AtomicBool) {
     layers.par_iter_mut().enumerate().for_each(|(bi, (back, front))| {
-        for work in chunks {
-            for (k, &t) in work.bins[bi].iter().enumerate() {
-                if k % CANCEL_EVERY == 0 && cancel.load(Ordering::Relaxed) {
-                    return;
-                }
-                let tri = &work.tris[t as usize];
-                if tri.transparent {
-                    let surface = Surface { tri, glass: (first_glass + tri.material as usize) as i64 };
-                    scan_triangle(&surface, &NormalShader, if tri.setup.front { &mut *front } else { &mut *back });
-                }
+        for_each_in_band(bi, chunks, cancel, |tri| {
+            if tri.transparent {
+                let surface = Surface { tri, glass: (first_glass + tri.material as usize) as i64 };
+                scan_triangle(&surface, &NormalShader, if tri.setup.front { &mut *front } else { &mut *back });
             }
-        }
+        });
     });
 }
 
