@@ -215,6 +215,51 @@ mod tests {
     }
 
     #[test]
+    fn eight_lanes_give_each_point_its_own_colour() {
+        // The span loop's instance of the lighting (Lanes) against the
+        // per-point one (f32, libm powf) at random points, normals and viewers,
+        // for every light type, both lobes, and glossiness from 0 to 500.
+        // They differ only by the lanes' powf (3e-7 relative where bright,
+        // lanes.rs), so 2e-5 relative with a floor of 1e-6 (a 400th of a level).
+        use crate::lanes::{Lanes, LANES};
+        let mut seed = 0x2545f4914f6cdd1du64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+        };
+        let colours = LightColours { ambient: Vec3::splat(0.1), diffuse: Vec3::new(1.0, 0.8, 0.6), specular: Vec3::ONE };
+        let att = Attenuation::new(1.0, 0.2, 0.05).unwrap();
+        let lights = Lights {
+            global_ambient: Vec3::splat(0.2),
+            lights: vec![
+                Light::directional(Vec3::new(-1.0, -2.0, -0.5), colours).unwrap(),
+                Light::point(Vec3::new(1.0, 2.0, 1.5), att, Some(6.0), colours).unwrap(),
+                Light::spot(Vec3::new(0.0, 3.0, 0.0), -Vec3::Y, 40.0, 90.0, 1.7, att, None, colours).unwrap(),
+            ],
+        };
+        for (round, shininess) in [0.0, 1.0, 12.5, 64.0, 500.0].into_iter().enumerate() {
+            let m = Material::new("m", Vec3::splat(0.3), Vec3::new(0.7, 0.5, 0.3), Vec3::splat(0.6), Vec3::splat(0.01), shininess).unwrap();
+            for model in [SpecularModel::Blinn, SpecularModel::Phong] {
+                for viewer in [Viewer::Local(Vec3::new(0.5, 1.0, 4.0)), Viewer::Infinite(Vec3::Z)] {
+                    let points: Vec<(Vec3, Vec3)> =
+                        (0..LANES).map(|_| (Vec3::new(rnd(), rnd(), rnd()), Vec3::new(rnd(), rnd() + 0.5 * round as f32, rnd()).normalize())).collect();
+                    let lane = |f: &dyn Fn(usize) -> f32| Lanes::from_fn(f);
+                    let p = V3 { x: lane(&|k| points[k].0.x), y: lane(&|k| points[k].0.y), z: lane(&|k| points[k].0.z) };
+                    let n = V3 { x: lane(&|k| points[k].1.x), y: lane(&|k| points[k].1.y), z: lane(&|k| points[k].1.z) };
+                    let c = shade(&m, &lights, model, p, n, viewer.at_points(p));
+                    for (k, (pk, nk)) in points.iter().enumerate() {
+                        let one = shade_point(&m, &lights, model, *pk, *nk, viewer.at(*pk));
+                        let eight = Vec3::new(c.x.0[k], c.y.0[k], c.z.0[k]);
+                        assert!((one - eight).abs().max_element() <= 2e-5 * one.max_element() + 1e-6, "p={shininess} {model:?} {viewer:?} lane {k}: {one} vs {eight}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn glossiness_zero_and_huge_are_finite() {
         let lights = Lights { global_ambient: Vec3::ZERO, lights: vec![Light::directional(-Vec3::Y, white()).unwrap()] };
         let v = Vec3::new(1.0, 1.0, 0.0).normalize();
