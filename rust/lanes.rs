@@ -34,6 +34,8 @@ pub trait Real:
     fn is_finite(self) -> Self::Mask;
     /// Per lane, `a` where `m`, `b` elsewhere.
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// Whether `m` holds in some lane: for skipping work no lane needs.
+    fn any(m: Self::Mask) -> bool;
     /// `self^p` for `self >= 0` and a `p >= 0` shared by all lanes, with
     /// `0^0 = 1` as `f32::powf` has it.
     fn powf(self, p: f32) -> Self;
@@ -84,6 +86,10 @@ impl Real for f32 {
         } else {
             b
         }
+    }
+    #[inline(always)]
+    fn any(m: bool) -> bool {
+        m
     }
     #[inline(always)]
     fn powf(self, p: f32) -> f32 {
@@ -256,6 +262,10 @@ impl Real for Lanes {
             v[k] = pick(m.0[k], a.0[k], v[k]);
         }
         Lanes(v)
+    }
+    #[inline(always)]
+    fn any(m: Mask) -> bool {
+        m.any()
     }
     #[inline(always)]
     fn powf(self, p: f32) -> Lanes {

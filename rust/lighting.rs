@@ -63,7 +63,8 @@ pub fn shade_point(material: &Material, lights: &Lights, model: SpecularModel, p
 
 /// `shade_point` for one point or, in the span loop, eight (lanes.rs): the
 /// one lighting function of every shading mode. Per-point conditions are
-/// selects; only what holds for all points (a light's type, `ks = 0`) branches.
+/// selects; only what holds for all points (a light's type, `ks = 0`, no
+/// point lit by a light) branches.
 #[inline(always)]
 pub fn shade<T: Real>(material: &Material, lights: &Lights, model: SpecularModel, p: V3<T>, n: V3<T>, v: V3<T>) -> V3<T> {
     let mut c = V3::splat(material.ke + material.ka * lights.global_ambient);
@@ -96,10 +97,17 @@ fn light_contribution<T: Real>(m: &Material, light: &Light, model: SpecularModel
             (l, has_l, a * T::select(has_l, s, T::splat(1.0)))
         }
     };
+    let dark = factor.eq(zero);
+    if !T::any(!dark) {
+        return V3::splat(Vec3::ZERO);
+    }
     let ambient = V3::splat(m.ka * light.ambient);
     let n_dot_l = n.dot(l);
     // Diffuse and specular only where L exists and N.L > 0 (a NaN N.L fails too).
     let lit = has_l & n_dot_l.gt(zero);
+    if !T::any(lit) {
+        return V3::select(dark, V3::splat(Vec3::ZERO), ambient.scale(factor));
+    }
     let diffuse = V3::select(lit, V3::splat(m.kd * light.diffuse).scale(n_dot_l), V3::splat(Vec3::ZERO));
     let mut colour = ambient + diffuse;
     // Model no more than the material needs: no lobe where nothing reflects it.
@@ -118,7 +126,7 @@ fn light_contribution<T: Real>(m: &Material, light: &Light, model: SpecularModel
         let specular = V3::splat(light.specular).scale(power).tint(m.ks);
         colour = colour + V3::select(lit, specular, V3::splat(Vec3::ZERO));
     }
-    V3::select(factor.eq(zero), V3::splat(Vec3::ZERO), colour.scale(factor))
+    V3::select(dark, V3::splat(Vec3::ZERO), colour.scale(factor))
 }
 
 /// The attenuation at distance `d` (at least 1e-6, SPEC.md), with no

@@ -371,17 +371,18 @@ impl Isa {
     }
 }
 
-/// Each triangle binned to band `bi`, in submission order, until `cancel` is set.
+/// Each triangle binned to band `bi`, in submission order, until `cancel` is
+/// set (looked at every `CANCEL_EVERY` triangles). An iterator, not a
+/// callback, so that the loop body stays inside `scan_band_avx2` and is
+/// compiled for AVX2 with it.
 #[inline(always)]
-fn for_each_in_band<'c>(bi: usize, chunks: &'c [ChunkWork], cancel: &AtomicBool, mut f: impl FnMut(&'c Triangle)) {
-    for work in chunks {
-        for (k, &t) in work.bins[bi].iter().enumerate() {
-            if k % CANCEL_EVERY == 0 && cancel.load(Ordering::Relaxed) {
-                return;
-            }
-            f(&work.tris[t as usize]);
-        }
-    }
+fn in_band<'c>(bi: usize, chunks: &'c [ChunkWork], cancel: &'c AtomicBool) -> impl Iterator<Item = &'c Triangle> + 'c {
+    chunks
+        .iter()
+        .flat_map(move |work| work.bins[bi].iter().map(move |&t| &work.tris[t as usize]))
+        .enumerate()
+        .take_while(move |(k, _)| k % CANCEL_EVERY != 0 || !cancel.load(Ordering::Relaxed))
+        .map(|(_, tri)| tri)
 }
 
 /// Walk one band's opaque triangles with the shader of each triangle's mode:
@@ -389,12 +390,14 @@ fn for_each_in_band<'c>(bi: usize, chunks: &'c [ChunkWork], cancel: &AtomicBool,
 #[inline(always)]
 fn scan_band(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool) {
     let phong = PhongShader(ctx);
-    for_each_in_band(bi, chunks, cancel, |tri| match tri.mode {
-        _ if tri.transparent => {}
-        ShadingMode::Flat => scan_triangle(tri, &FlatShader, band),
-        ShadingMode::Gouraud => scan_triangle(tri, &GouraudShader, band),
-        ShadingMode::Phong | ShadingMode::Auto => scan_triangle(tri, &phong, band),
-    });
+    for tri in in_band(bi, chunks, cancel) {
+        match tri.mode {
+            _ if tri.transparent => {}
+            ShadingMode::Flat => scan_triangle(tri, &FlatShader, band),
+            ShadingMode::Gouraud => scan_triangle(tri, &GouraudShader, band),
+            ShadingMode::Phong | ShadingMode::Auto => scan_triangle(tri, &phong, band),
+        }
+    }
 }
 
 /// `scan_band` compiled for AVX2: everything it calls is inlined into it.
@@ -419,12 +422,10 @@ fn scan_bands(bands: &mut [Band], chunks: &[ChunkWork], ctx: &ShadeContext, canc
 /// `first_glass` is the item's first material in the scene's glass table.
 fn scan_transparent<'a>(layers: &mut [(Band<'a>, Band<'a>)], chunks: &[ChunkWork], first_glass: usize, cancel: &AtomicBool) {
     layers.par_iter_mut().enumerate().for_each(|(bi, (back, front))| {
-        for_each_in_band(bi, chunks, cancel, |tri| {
-            if tri.transparent {
-                let surface = Surface { tri, glass: (first_glass + tri.material as usize) as i64 };
-                scan_triangle(&surface, &NormalShader, if tri.setup.front { &mut *front } else { &mut *back });
-            }
-        });
+        for tri in in_band(bi, chunks, cancel).filter(|t| t.transparent) {
+            let surface = Surface { tri, glass: (first_glass + tri.material as usize) as i64 };
+            scan_triangle(&surface, &NormalShader, if tri.setup.front { &mut *front } else { &mut *back });
+        }
     });
 }
 
