@@ -22,7 +22,7 @@ Then the span loop's instruction sets: the same 1080p cells with the
 run-time AVX2 dispatch and with ``RASTER_SIMD=baseline`` (SSE2, what the
 default build targets), each in a fresh process.
 
-    python benches/bench_peers.py --out docs/peers.md [--threads 2] [--runs 7]
+    python benches/bench_peers.py --out docs/peers.md [--threads 2] [--runs 7] [--native-lib PATH]
 """
 
 from __future__ import annotations
@@ -148,11 +148,24 @@ def isa_child(threads: int, warmup: int, runs: int) -> Dict[str, float]:
     return times
 
 
-def run_isa(threads: int, warmup: int, runs: int, simd: Optional[str]) -> Dict[str, float]:
+def run_isa(threads: int, warmup: int, runs: int, simd: Optional[str], library: Optional[Path] = None) -> Dict[str, float]:
+    """The 1080p cells in a fresh process: with `simd` as RASTER_SIMD, or
+    with the raster package's extension replaced by `library` (a build with
+    other flags, e.g. target-cpu=native)."""
     env = dict(os.environ)
     env.pop("RASTER_SIMD", None)
     if simd:
         env["RASTER_SIMD"] = simd
+    if library is not None:
+        import shutil
+        import tempfile
+
+        import raster
+
+        root = Path(tempfile.mkdtemp(prefix="raster-native-"))
+        shutil.copytree(Path(raster.__file__).parent, root / "raster", ignore=shutil.ignore_patterns("_raster*.so", "__pycache__"))
+        shutil.copy(library, root / "raster" / Path(raster._raster.__file__).name)
+        env["PYTHONPATH"] = str(root)
     cmd = [sys.executable, __file__, "--isa-child", "--threads", str(threads), "--runs", str(runs), "--warmup", str(warmup)]
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     return json.loads(done.stdout)
@@ -220,13 +233,17 @@ def report(args: argparse.Namespace, data: Dict[str, Any], isa: Dict[str, Dict[s
         "",
         "## The span loop's instruction set (1920x1080, ms; each column a fresh process)",
         "",
-        "| mesh | mode | AVX2 (run-time dispatch, the default) | SSE2 (`RASTER_SIMD=baseline`) | SSE2 / AVX2 |",
-        "|---|---|---:|---:|---:|",
+        "| mesh | mode | AVX2 (run-time dispatch, the default) | SSE2 (`RASTER_SIMD=baseline`) | SSE2 / AVX2 |"
+        + (" `target-cpu=native` build | native / AVX2 |" if "native" in isa else ""),
+        "|---|---|---:|---:|---:|" + ("---:|---:|" if "native" in isa else ""),
     ]
     for key, auto_ms in isa["auto"].items():
         mesh, mode = key.split("|")
         base = isa["baseline"][key]
-        lines.append(f"| {mesh} | {mode} | {auto_ms:.1f} | {base:.1f} | {base / auto_ms:.2f} |")
+        native = f" {isa['native'][key]:.1f} | {isa['native'][key] / auto_ms:.2f} |" if "native" in isa else ""
+        lines.append(f"| {mesh} | {mode} | {auto_ms:.1f} | {base:.1f} | {base / auto_ms:.2f} |{native}")
+    if "native" in isa:
+        lines += ["", f"The native build: `{args.native_lib_command}`, its `libraster.so` loaded in place of the package's extension."]
     return "\n".join(lines) + "\n"
 
 
@@ -237,6 +254,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument("--runs", type=int, default=7)
     p.add_argument("--warmup", type=int, default=2)
     p.add_argument("--no-peers", action="store_true", help="leave llvmpipe out")
+    p.add_argument("--native-lib", type=Path, help="also time this build of the extension (e.g. built with RUSTFLAGS='-C target-cpu=native')")
+    p.add_argument("--native-lib-command", default="RUSTFLAGS='-C target-cpu=native' cargo build --release --lib --features python,pyo3/extension-module", help=argparse.SUPPRESS)
     p.add_argument("--isa-child", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.isa_child:
@@ -245,6 +264,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     started, load_before = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"), load_average()
     data = measure(args.threads, args.warmup, args.runs, not args.no_peers)
     isa = {"auto": run_isa(args.threads, args.warmup, args.runs, None), "baseline": run_isa(args.threads, args.warmup, args.runs, "baseline")}
+    if args.native_lib:
+        isa["native"] = run_isa(args.threads, args.warmup, args.runs, None, args.native_lib)
     text = report(args, data, isa, started, load_before)
     Path(args.out).write_text(text)
     print(text)
