@@ -139,6 +139,7 @@ pub struct PhongShader<'a>(pub &'a ShadeContext<'a>);
 
 impl SpanShader<Triangle> for FlatShader {
     const WEIGHTS: bool = false;
+    const UNIFORM: bool = true;
     #[inline(always)]
     fn shade(&self, t: &Triangle, _: &Pixels) -> (V3<Lanes>, V3<Lanes>) {
         (V3::splat(t.b[0]), V3::splat(t.a[0]))

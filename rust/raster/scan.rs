@@ -69,6 +69,9 @@ impl Band<'_> {
 pub trait SpanShader<T>: Sync {
     /// Whether the shader reads `Pixels::b` (so the walker must compute `1 / q`).
     const WEIGHTS: bool;
+    /// Whether its colour is one for the whole triangle (flat): then it is
+    /// shaded and quantised once, not every span step.
+    const UNIFORM: bool = false;
     fn shade(&self, tri: &T, px: &Pixels) -> (V3<Lanes>, V3<Lanes>);
 }
 
@@ -117,12 +120,15 @@ pub fn quantise_lanes(c: Lanes) -> [u8; LANES] {
     q
 }
 
-/// The first `n` values of `buf` as lanes, the rest `fill`.
+/// The first `n` values of `buf` as lanes, the rest `fill`. Where `buf`
+/// holds `LANES` values, all are loaded at once (past the span's end they
+/// are the row's next pixels, or the next row's) and the lanes from `n` on
+/// are then replaced: a load and a blend, with no branch per lane.
 #[inline(always)]
 fn load(buf: &[f32], n: usize, fill: f32) -> Lanes {
     match buf.get(..LANES) {
-        Some(full) if n == LANES => Lanes::from_fn(|k| full[k]),
-        _ => Lanes::from_fn(|k| if k < n { buf[k] } else { fill }),
+        Some(full) => Lanes::select(Lanes::from_fn(|k| k as f32).lt(Lanes::splat(n as f32)), Lanes::from_fn(|k| full[k]), Lanes::splat(fill)),
+        None => Lanes::from_fn(|k| if k < n { buf[k] } else { fill }),
     }
 }
 
@@ -141,6 +147,12 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
     let need_q = S::WEIGHTS || band.depth.is_some() || band.bary.is_some();
     // Outputs beyond colour and depth test, decided once a triangle.
     let extras = band.linear.is_some() || band.depth.is_some() || band.ids.is_some() || band.bary.is_some() || band.colour.is_some();
+    let zero = Lanes::splat(0.0);
+    let shade = |px: &Pixels| {
+        let (linear, clamped) = shader.shade(tri, px);
+        (linear, [quantise_lanes(clamped.x), quantise_lanes(clamped.y), quantise_lanes(clamped.z)], clamped)
+    };
+    let uniform = S::UNIFORM.then(|| shade(&Pixels { setup: s, fx: zero, fy: 0.0, inv_q: zero, b: [zero; 3] }));
     let mut walk = s.coverage.walk(first as i32);
     for y in first..=last {
         let (x0, x1) = walk.next_span();
@@ -164,11 +176,10 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
                 let inv_q = Lanes::splat(1.0) / s.q.at_lanes(fx, fy);
                 (inv_q, [s.u[0].at_lanes(fx, fy) * inv_q, s.u[1].at_lanes(fx, fy) * inv_q, s.u[2].at_lanes(fx, fy) * inv_q])
             } else {
-                (Lanes::splat(0.0), [Lanes::splat(0.0); 3])
+                (zero, [zero; 3])
             };
             let px = Pixels { setup: s, fx, fy, inv_q, b };
-            let (linear, clamped) = shader.shade(tri, &px);
-            let (r, g, bl) = (quantise_lanes(clamped.x), quantise_lanes(clamped.y), quantise_lanes(clamped.z));
+            let (linear, [r, g, bl], clamped) = uniform.unwrap_or_else(|| shade(&px));
             for k in (0..n).filter(|&k| pass.get(k)) {
                 let i = i + k;
                 band.zbuf[i] = z.0[k];
