@@ -208,6 +208,11 @@ fn attenuation(c: f64, l: f64, q: f64, range: f64, near: f64, far: f64) -> Optio
 /// The error bounds of flat and Gouraud shading on one triangle, lit from the
 /// front (or from behind where two-sided lighting applies to a back face).
 pub fn error_bounds(ctx: &ShadeContext, t: &Corners, front: bool) -> ErrorBounds {
+    // The bounds model one material's colour; vertex colours vary it across
+    // the triangle, which they do not bound (auto draws such triangles in Phong).
+    if t.tints.is_some() {
+        return ErrorBounds::UNKNOWN;
+    }
     let flip = if front || !ctx.two_sided { 1.0 } else { -1.0 };
     let face = t.face_normal.as_dvec3() * flip;
     let normals = [0, 1, 2].map(|k| if t.normals[k] == Vec3::ZERO { face } else { t.normals[k].as_dvec3() * flip });

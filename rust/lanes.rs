@@ -358,6 +358,15 @@ impl<T: Real> Add for V3<T> {
     }
 }
 
+/// Component-wise product (a colour by a per-pixel colour).
+impl<T: Real> Mul for V3<T> {
+    type Output = V3<T>;
+    #[inline(always)]
+    fn mul(self, o: V3<T>) -> V3<T> {
+        V3 { x: self.x * o.x, y: self.y * o.y, z: self.z * o.z }
+    }
+}
+
 impl<T: Real> Sub for V3<T> {
     type Output = V3<T>;
     #[inline(always)]

@@ -58,17 +58,22 @@ pub struct Lights {
 /// viewer vector `v`:
 /// `C = ke + ka La + sum_i A_i S_i (ka La_i + diffuse_i + specular_i)`, unclamped.
 pub fn shade_point(material: &Material, lights: &Lights, model: SpecularModel, p: Vec3, n: Vec3, v: Vec3) -> Vec3 {
-    shade(material, lights, model, V3::from(p), V3::from(n), V3::from(v)).into()
+    shade(material, lights, model, V3::from(p), V3::from(n), V3::from(v), None).into()
 }
 
 /// `shade_point` for one point or, in the span loop, eight (lanes.rs): the
 /// one lighting function of every shading mode. Per-point conditions are
 /// selects; only what holds for all points (a light's type, `ks = 0`) branches.
+/// `tint` (a vertex colour) multiplies `ka` and `kd`, not `ks` or `ke`
+/// (README 'Vertex colours'); None has no arithmetic for it.
 #[inline(always)]
-pub fn shade<T: Real>(material: &Material, lights: &Lights, model: SpecularModel, p: V3<T>, n: V3<T>, v: V3<T>) -> V3<T> {
-    let mut c = V3::splat(material.ke + material.ka * lights.global_ambient);
+pub fn shade<T: Real>(material: &Material, lights: &Lights, model: SpecularModel, p: V3<T>, n: V3<T>, v: V3<T>, tint: Option<V3<T>>) -> V3<T> {
+    let mut c = match tint {
+        None => V3::splat(material.ke + material.ka * lights.global_ambient),
+        Some(t) => V3::splat(material.ke) + V3::splat(material.ka * lights.global_ambient) * t,
+    };
     for light in &lights.lights {
-        c = c + light_contribution(material, light, model, p, n, v);
+        c = c + light_contribution(material, light, model, p, n, v, tint);
     }
     // Colours are only checked finite, so products may overflow: saturate at
     // the largest float, so that no later weighting (Gouraud's b_i = 0) can
@@ -78,7 +83,11 @@ pub fn shade<T: Real>(material: &Material, lights: &Lights, model: SpecularModel
 
 /// One light's `A_i S_i (ka La_i + diffuse_i + specular_i)`.
 #[inline(always)]
-fn light_contribution<T: Real>(m: &Material, light: &Light, model: SpecularModel, p: V3<T>, n: V3<T>, v: V3<T>) -> V3<T> {
+fn light_contribution<T: Real>(m: &Material, light: &Light, model: SpecularModel, p: V3<T>, n: V3<T>, v: V3<T>, tint: Option<V3<T>>) -> V3<T> {
+    let tinted = |c: Vec3| match tint {
+        None => V3::splat(c),
+        Some(t) => V3::splat(c) * t,
+    };
     let zero = T::splat(0.0);
     // (L, whether L exists (`0 <= 0`: in every lane), A*S); no L where the light sits on the point (SPEC.md: d = 0).
     let (l, has_l, factor) = match &light.kind {
@@ -96,11 +105,11 @@ fn light_contribution<T: Real>(m: &Material, light: &Light, model: SpecularModel
             (l, has_l, a * T::select(has_l, s, T::splat(1.0)))
         }
     };
-    let ambient = V3::splat(m.ka * light.ambient);
+    let ambient = tinted(m.ka * light.ambient);
     let n_dot_l = n.dot(l);
     // Diffuse and specular only where L exists and N.L > 0 (a NaN N.L fails too).
     let lit = has_l & n_dot_l.gt(zero);
-    let diffuse = V3::select(lit, V3::splat(m.kd * light.diffuse).scale(n_dot_l), V3::splat(Vec3::ZERO));
+    let diffuse = V3::select(lit, tinted(m.kd * light.diffuse).scale(n_dot_l), V3::splat(Vec3::ZERO));
     let mut colour = ambient + diffuse;
     // Model no more than the material needs: no lobe where nothing reflects it.
     if m.ks != Vec3::ZERO {

@@ -19,6 +19,10 @@ pub struct Mesh {
     /// The normals shading uses: the given ones, else averaged (normals.rs).
     /// `Vec3::ZERO` marks a vertex that falls back to its face normal.
     pub normals: Vec<Vec3>,
+    /// Per-vertex colours (linear RGB, non-negative), where the caller or
+    /// file gave them: they multiply the material's `kd` and `ka` (README
+    /// 'Vertex colours').
+    pub colours: Option<Vec<Vec3>>,
     /// The crease angle the averaged normals were split at, if any.
     pub crease_angle: Option<f32>,
     /// One index into `materials` per triangle.
@@ -30,7 +34,7 @@ pub struct Mesh {
 }
 
 /// Why an array mesh is invalid; the caller adds the file name where there is one.
-pub fn validate(positions: &[Vec3], indices: &[[u32; 3]], normals: Option<&[Vec3]>) -> Result<(), String> {
+pub fn validate(positions: &[Vec3], indices: &[[u32; 3]], normals: Option<&[Vec3]>, colours: Option<&[Vec3]>) -> Result<(), String> {
     if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite()) {
         return Err(format!("vertex {i} has a non-finite coordinate {:?}", p.to_array()));
     }
@@ -46,6 +50,14 @@ pub fn validate(positions: &[Vec3], indices: &[[u32; 3]], normals: Option<&[Vec3
             return Err(format!("{} normals given for {n} vertices", normals.len()));
         }
     }
+    if let Some(colours) = colours {
+        if colours.len() != n {
+            return Err(format!("{} vertex colours given for {n} vertices", colours.len()));
+        }
+        if let Some((i, c)) = colours.iter().enumerate().find(|(_, c)| !c.is_finite() || c.min_element() < 0.0) {
+            return Err(format!("vertex {i} has a colour {:?} that is not finite and non-negative", c.to_array()));
+        }
+    }
     if indices.is_empty() {
         return Err("the mesh has no triangles to draw".into());
     }
@@ -57,7 +69,12 @@ impl Mesh {
     /// least one triangle, one normal per vertex if normals are given.
     /// Without normals, they are averaged, split at `crease_angle` degrees if given.
     pub fn new(positions: Vec<Vec3>, indices: Vec<[u32; 3]>, normals: Option<Vec<Vec3>>, crease_angle: Option<f32>) -> Result<Mesh, String> {
-        validate(&positions, &indices, normals.as_deref())?;
+        Mesh::coloured(positions, indices, normals, None, crease_angle)
+    }
+
+    /// `new` with per-vertex colours (one per position, finite and non-negative).
+    pub fn coloured(positions: Vec<Vec3>, indices: Vec<[u32; 3]>, normals: Option<Vec<Vec3>>, mut colours: Option<Vec<Vec3>>, crease_angle: Option<f32>) -> Result<Mesh, String> {
+        validate(&positions, &indices, normals.as_deref(), colours.as_deref())?;
         if let Some(a) = crease_angle {
             if !(a.is_finite() && (0.0..=180.0).contains(&a)) {
                 return Err(format!("crease angle must be in [0, 180] degrees, got {a}"));
@@ -71,6 +88,16 @@ impl Mesh {
             }
             (None, Some(a)) => {
                 let (p, t, n) = crease_split(&positions, &indices, a);
+                // Split vertices keep their original's colour.
+                colours = colours.map(|c| {
+                    let mut split = vec![Vec3::ZERO; p.len()];
+                    for (new, old) in t.iter().zip(&indices) {
+                        for k in 0..3 {
+                            split[new[k] as usize] = c[old[k] as usize];
+                        }
+                    }
+                    split
+                });
                 (p, t, None, n, Some(a))
             }
             (None, None) => {
@@ -84,6 +111,7 @@ impl Mesh {
             indices,
             given_normals: given,
             normals,
+            colours,
             crease_angle: crease,
             material_ids: vec![0; n_tris],
             materials: Vec::new(),
@@ -148,6 +176,22 @@ mod tests {
         assert!(Mesh::new(p.clone(), vec![], None, None).unwrap_err().contains("no triangles"));
         let big = vec![Vec3::ZERO, Vec3::X, Vec3::splat(1e30)];
         assert!(Mesh::new(big, vec![[0, 1, 2]], None, None).is_err());
-        assert!(Mesh::new(p, vec![[0, 1, 2]], Some(vec![Vec3::Z; 2]), None).is_err());
+        assert!(Mesh::new(p.clone(), vec![[0, 1, 2]], Some(vec![Vec3::Z; 2]), None).is_err());
+        assert!(Mesh::coloured(p.clone(), vec![[0, 1, 2]], None, Some(vec![Vec3::ONE; 2]), None).unwrap_err().contains("2 vertex colours"));
+        assert!(Mesh::coloured(p, vec![[0, 1, 2]], None, Some(vec![Vec3::ONE, Vec3::NEG_ONE, Vec3::ONE]), None).unwrap_err().contains("vertex 1 has a colour"));
+    }
+
+    #[test]
+    fn crease_split_vertices_keep_their_colour() {
+        // Two faces of a cube corner at 90 degrees: split at 30, the shared vertices are duplicated.
+        let p = vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z];
+        let c = vec![Vec3::X, Vec3::Y, Vec3::Z, Vec3::ONE];
+        let m = Mesh::coloured(p, vec![[0, 1, 2], [0, 3, 1]], None, Some(c.clone()), Some(30.0)).unwrap();
+        assert!(m.positions.len() > 4);
+        let colours = m.colours.as_ref().unwrap();
+        for (i, q) in m.positions.iter().enumerate() {
+            let original = [Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z].iter().position(|o| o == q).unwrap();
+            assert_eq!(colours[i], c[original]);
+        }
     }
 }

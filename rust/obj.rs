@@ -221,7 +221,9 @@ pub fn load_obj(path: &Path, options: &ObjOptions) -> Result<Loaded> {
 /// material id per triangle (a default material slot for faces with none).
 fn build_mesh(path: &Path, models: &[tobj::Model], mut materials: Vec<Material>, options: &ObjOptions) -> Result<Mesh> {
     let all_have_normals = models.iter().all(|m| m.mesh.normals.len() == m.mesh.positions.len());
-    let (mut positions, mut normals, mut indices, mut ids) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    // `v x y z r g b`: vertex colours, used where every vertex has one.
+    let all_have_colours = models.iter().all(|m| !m.mesh.vertex_color.is_empty() && m.mesh.vertex_color.len() == m.mesh.positions.len());
+    let (mut positions, mut normals, mut colours, mut indices, mut ids) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut needs_default = false;
     let n_materials = materials.len();
     let mut poly = Vec::new();
@@ -232,6 +234,9 @@ fn build_mesh(path: &Path, models: &[tobj::Model], mut materials: Vec<Material>,
         positions.extend(m.positions.chunks_exact(3).map(|p| Vec3::new(p[0], p[1], p[2])));
         if all_have_normals {
             normals.extend(m.normals.chunks_exact(3).map(|n| Vec3::new(n[0], n[1], n[2])));
+        }
+        if all_have_colours {
+            colours.extend(m.vertex_color.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])));
         }
         let id = match m.material_id {
             Some(i) if i < n_materials => i as u32,
@@ -266,7 +271,8 @@ fn build_mesh(path: &Path, models: &[tobj::Model], mut materials: Vec<Material>,
         materials.push(Material::default());
     }
     let given = all_have_normals.then_some(normals);
-    let mesh = Mesh::new(positions, indices, given, options.crease_angle).map_err(|e| obj_error(path, e))?;
+    let colours = all_have_colours.then_some(colours);
+    let mesh = Mesh::coloured(positions, indices, given, colours, options.crease_angle).map_err(|e| obj_error(path, e))?;
     mesh.with_materials(materials, ids).map_err(|e| obj_error(path, e))
 }
 
@@ -348,5 +354,13 @@ mod tests {
         assert_eq!(ior("tr"), Some(DEFAULT_MTL_IOR));
         assert_eq!(ior("il"), Some(1.65));
         assert_eq!(ior("opaque_tr"), None);
+    }
+
+    #[test]
+    fn vertex_colours_are_read_where_every_vertex_has_one() {
+        let l = load_obj(&write("vc.obj", b"v 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 0 1 0 0 0 0.5\nf 1 2 3\n"), &ObjOptions::default()).unwrap();
+        assert_eq!(l.mesh.colours, Some(vec![Vec3::X, Vec3::Y, Vec3::new(0.0, 0.0, 0.5)]));
+        let l = load_obj(&write("novc.obj", format!("{TRI}f 1 2 3\n").as_bytes()), &ObjOptions::default()).unwrap();
+        assert_eq!(l.mesh.colours, None);
     }
 }

@@ -470,7 +470,8 @@ fn light_of(obj: &Bound<'_, PyAny>) -> PyResult<Light> {
 
 /// A triangle mesh: positions (N, 3), triangle indices (M, 3), optional
 /// vertex normals (N, 3); without normals they are averaged over faces
-/// sharing a position (angle-weighted), split at `crease_angle` degrees if given.
+/// sharing a position (angle-weighted), split at `crease_angle` degrees if
+/// given. Optional vertex colours (N, 3), linear, multiply `kd` and `ka`.
 #[pyclass(name = "Mesh", module = "raster", frozen)]
 #[derive(Clone)]
 pub struct PyMesh(Arc<Mesh>);
@@ -478,12 +479,13 @@ pub struct PyMesh(Arc<Mesh>);
 #[pymethods]
 impl PyMesh {
     #[new]
-    #[pyo3(signature = (positions, indices, normals=None, crease_angle=None))]
-    fn new(positions: &Bound<'_, PyAny>, indices: &Bound<'_, PyAny>, normals: Option<&Bound<'_, PyAny>>, crease_angle: Option<f32>) -> PyResult<Self> {
+    #[pyo3(signature = (positions, indices, normals=None, crease_angle=None, colors=None))]
+    fn new(positions: &Bound<'_, PyAny>, indices: &Bound<'_, PyAny>, normals: Option<&Bound<'_, PyAny>>, crease_angle: Option<f32>, colors: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let p = points(positions, "positions")?;
         let t = triangles(indices)?;
         let n = normals.map(|n| points(n, "normals")).transpose()?;
-        Mesh::new(p, t, n, crease_angle).map(|m| PyMesh(Arc::new(m))).map_err(invalid)
+        let c = colors.map(|c| points(c, "colors")).transpose()?;
+        Mesh::coloured(p, t, n, c, crease_angle).map(|m| PyMesh(Arc::new(m))).map_err(invalid)
     }
 
     /// Load an OBJ file (and its MTL's materials). A missing or malformed MTL
@@ -507,14 +509,27 @@ impl PyMesh {
     }
 
     /// A mesh from any object with `vertices` (N, 3) and `faces` (M, 3)
-    /// arrays, such as a `trimesh.Trimesh` (normals are averaged here, not taken from it).
+    /// arrays, such as a `trimesh.Trimesh` (normals are averaged here, not
+    /// taken from it). Where its `visual.kind` is `"vertex"`, its
+    /// `visual.vertex_colors` (0 to 255, RGBA) become the vertex colours, over
+    /// 255 and without alpha, used as given (no sRGB decoding).
     #[staticmethod]
     #[pyo3(signature = (mesh, crease_angle=None))]
     fn from_trimesh(mesh: &Bound<'_, PyAny>, crease_angle: Option<f32>) -> PyResult<Self> {
         let (Ok(v), Ok(f)) = (mesh.getattr("vertices"), mesh.getattr("faces")) else {
             return Err(PyTypeError::new_err(format!("expected an object with vertices and faces arrays, got {}", mesh.get_type().name()?)));
         };
-        Self::new(&v, &f, None, crease_angle)
+        let visual = mesh.getattr("visual").ok().filter(|vis| vis.getattr("kind").and_then(|k| k.extract::<String>()).is_ok_and(|k| k == "vertex"));
+        let colours = match visual {
+            Some(vis) => {
+                let np = mesh.py().import("numpy")?;
+                let rgba = np.call_method1("asarray", (vis.getattr("vertex_colors")?, "float64"))?;
+                let rgb = rgba.get_item((pyo3::types::PySlice::full(mesh.py()), pyo3::types::PySlice::new(mesh.py(), 0, 3, 1)))?.call_method1("__truediv__", (255.0,))?;
+                Some(rgb)
+            }
+            None => None,
+        };
+        Self::new(&v, &f, None, crease_angle, colours.as_ref())
     }
 
     /// A latitude-longitude sphere: 2 segments (rings - 1) triangles.
@@ -562,6 +577,11 @@ impl PyMesh {
     #[getter]
     fn vertex_normals<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
         vec3s_to_array(py, &self.0.normals)
+    }
+    /// The vertex colours (linear RGB), or None.
+    #[getter]
+    fn colors<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f32>>> {
+        self.0.colours.as_ref().map(|c| vec3s_to_array(py, c))
     }
     #[getter]
     fn material_ids<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<u32>> {

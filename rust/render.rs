@@ -281,6 +281,7 @@ impl Assembly<'_> {
             normals: [posed.normals[i0], posed.normals[i1], posed.normals[i2]],
             face_normal: face,
             material,
+            tints: mesh.colours.as_ref().map(|c| [c[i0], c[i1], c[i2]]),
             colours: [colour(i0), colour(i1), colour(i2)],
         })
     }
@@ -336,7 +337,8 @@ impl Assembly<'_> {
                 position: mode == ShadingMode::Phong && !transparent,
                 view_depth: self.settings.depth || transparent,
             };
-            out.push(Triangle { setup: p.finish(&attrs, needs), a, b, face_normal, material: corners.material, mode, transparent, id });
+            let tinted = corners.tints.is_some();
+            out.push(Triangle { setup: p.finish(&attrs, needs), a, b, face_normal, material: corners.material, mode, transparent, tinted, id });
         }
     }
 }
@@ -375,7 +377,7 @@ impl Isa {
 /// chosen once per triangle, never per pixel.
 #[inline(always)]
 fn scan_band(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool) {
-    let phong = PhongShader(ctx);
+    let (phong, tinted) = (PhongShader::<false>(ctx), PhongShader::<true>(ctx));
     for work in chunks {
         for (k, &t) in work.bins[bi].iter().enumerate() {
             if k % CANCEL_EVERY == 0 && cancel.load(Ordering::Relaxed) {
@@ -388,6 +390,7 @@ fn scan_band(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContex
             match tri.mode {
                 ShadingMode::Flat => scan_triangle(tri, &FlatShader, band),
                 ShadingMode::Gouraud => scan_triangle(tri, &GouraudShader, band),
+                ShadingMode::Phong | ShadingMode::Auto if tri.tinted => scan_triangle(tri, &tinted, band),
                 ShadingMode::Phong | ShadingMode::Auto => scan_triangle(tri, &phong, band),
             }
         }
@@ -526,7 +529,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             // Gouraud lights every vertex once; auto lights only the corners of
             // the triangles it draws in Gouraud (usually far fewer), at setup.
             if settings.shading == ShadingMode::Gouraud {
-                vertex::light_vertices(&mut verts, &posed.positions, &posed.normals, &mesh.indices, &ctx, |f| material_index(mesh, overridden, f));
+                vertex::light_vertices(&mut verts, &posed.positions, &posed.normals, mesh.colours.as_deref(), &mesh.indices, &ctx, |f| material_index(mesh, overridden, f));
             }
             let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: settings.shading, planes, settings, overridden, first_id };
             let n = mesh.indices.len();

@@ -4,7 +4,7 @@
 
 use crate::light::Material;
 use crate::lanes::{Lanes, Real, V3};
-use crate::lighting::{shade, shade_point, Lights, SpecularModel, Viewer};
+use crate::lighting::{shade, Lights, SpecularModel, Viewer};
 use crate::raster::scan::{Pixels, Shaded, SpanShader};
 use crate::raster::setup::Setup;
 use glam::Vec3;
@@ -45,16 +45,17 @@ pub struct ShadeContext<'a> {
 }
 
 impl ShadeContext<'_> {
-    /// The unclamped colour of material `m` at `p` with unit normal `n`.
+    /// The unclamped colour of material `m` at `p` with unit normal `n`,
+    /// its `ka` and `kd` multiplied by `tint` (a vertex colour) where given.
     #[inline]
-    pub fn light(&self, m: u32, p: Vec3, n: Vec3) -> Vec3 {
-        shade_point(&self.materials[m as usize], self.lights, self.model, p, n, self.viewer.at(p))
+    pub fn light(&self, m: u32, p: Vec3, n: Vec3, tint: Option<Vec3>) -> Vec3 {
+        shade(&self.materials[m as usize], self.lights, self.model, V3::from(p), V3::from(n), V3::from(self.viewer.at(p)), tint.map(V3::from)).into()
     }
 
     /// `light` at a span step's pixels.
     #[inline(always)]
-    pub fn light_points(&self, m: u32, p: V3<Lanes>, n: V3<Lanes>) -> V3<Lanes> {
-        shade(&self.materials[m as usize], self.lights, self.model, p, n, self.viewer.at_points(p))
+    pub fn light_points(&self, m: u32, p: V3<Lanes>, n: V3<Lanes>, tint: Option<V3<Lanes>>) -> V3<Lanes> {
+        shade(&self.materials[m as usize], self.lights, self.model, p, n, self.viewer.at_points(p), tint)
     }
 }
 
@@ -63,7 +64,8 @@ impl ShadeContext<'_> {
 pub struct Triangle {
     pub setup: Setup,
     /// Flat: [clamped colour, _, _]; Gouraud: clamped vertex colours;
-    /// Phong: unused (positions come from the setup's attribute planes).
+    /// Phong: the mesh's vertex colours where `tinted` (positions come from
+    /// the setup's attribute planes).
     pub a: [Vec3; 3],
     /// Flat: [linear colour, _, _]; Gouraud: linear vertex colours;
     /// Phong: unit vertex normals, flipped where a back face is lit two-sided.
@@ -75,6 +77,8 @@ pub struct Triangle {
     pub mode: ShadingMode,
     /// Its material is transparent: drawn by the transparent passes, not the opaque one.
     pub transparent: bool,
+    /// Phong: its mesh has vertex colours, interpolated per pixel from `a`.
+    pub tinted: bool,
     /// Its index in the scene (meshes' triangles numbered in order), for the id buffer.
     pub id: u32,
 }
@@ -97,6 +101,8 @@ pub struct Corners {
     pub normals: [Vec3; 3],
     pub face_normal: Vec3,
     pub material: u32,
+    /// The mesh's vertex colours at the corners, where it has them.
+    pub tints: Option<[Vec3; 3]>,
     /// Gouraud: the vertex colours computed in the vertex stage (front and back),
     /// None for a corner that must be lit here (its normal falls back, or the
     /// vertex was lit with another material).
@@ -117,25 +123,28 @@ pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool) -
     match mode {
         ShadingMode::Flat => {
             let centroid = (t.positions[0] + t.positions[1] + t.positions[2]) / 3.0;
-            let c = ctx.light(t.material, centroid, face);
+            let tint = t.tints.map(|c| (c[0] + c[1] + c[2]) / 3.0);
+            let c = ctx.light(t.material, centroid, face, tint);
             ([clamp01(c); 3], [c; 3], face)
         }
         ShadingMode::Gouraud => {
             let colour = |k: usize| match t.colours[k] {
                 Some((f, b)) => if flip > 0.0 { f } else { b },
-                None => ctx.light(t.material, t.positions[k], normal(k)),
+                None => ctx.light(t.material, t.positions[k], normal(k), t.tints.map(|c| c[k])),
             };
             let c = [colour(0), colour(1), colour(2)];
             // SPEC.md: each vertex colour is clamped before interpolating, as GL does.
             ([clamp01(c[0]), clamp01(c[1]), clamp01(c[2])], c, face)
         }
-        ShadingMode::Phong | ShadingMode::Auto => ([Vec3::ZERO; 3], [normal(0), normal(1), normal(2)], face),
+        ShadingMode::Phong | ShadingMode::Auto => (t.tints.unwrap_or([Vec3::ZERO; 3]), [normal(0), normal(1), normal(2)], face),
     }
 }
 
 pub struct FlatShader;
 pub struct GouraudShader;
-pub struct PhongShader<'a>(pub &'a ShadeContext<'a>);
+/// Phong; `TINTED`: with the vertex colours of `Triangle::a` interpolated
+/// per pixel (a shader of its own, so the untinted loop has no trace of it).
+pub struct PhongShader<'a, const TINTED: bool>(pub &'a ShadeContext<'a>);
 
 impl SpanShader<Triangle> for FlatShader {
     const WEIGHTS: bool = false;
@@ -173,12 +182,13 @@ pub fn pixel_normal(t: &Triangle, b: &[Lanes; 3]) -> V3<Lanes> {
     V3::select(usable, n.div(len2.sqrt()), V3::splat(t.face_normal))
 }
 
-impl SpanShader<Triangle> for PhongShader<'_> {
+impl<const TINTED: bool> SpanShader<Triangle> for PhongShader<'_, TINTED> {
     const WEIGHTS: bool = true;
     #[inline(always)]
     fn shade(&self, t: &Triangle, px: &Pixels) -> (V3<Lanes>, V3<Lanes>) {
         let p = V3 { x: px.attribute(0), y: px.attribute(1), z: px.attribute(2) };
-        let c = self.0.light_points(t.material, p, pixel_normal(t, &px.b));
+        let tint = TINTED.then(|| mix(&t.a, &px.b));
+        let c = self.0.light_points(t.material, p, pixel_normal(t, &px.b), tint);
         (c, c.clamp01())
     }
 }

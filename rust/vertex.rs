@@ -49,8 +49,9 @@ pub fn transform(positions: &[Vec3], view: &DMat4, proj: &DMat4, planes: &ClipPl
 /// Gouraud's per-vertex lighting. A vertex is lit with the material of the
 /// first triangle that uses it; triangles of another material (and corners
 /// whose normal falls back to the face normal) are lit per corner at setup.
-/// `positions` and `normals` are the posed mesh's (world space).
-pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], indices: &[[u32; 3]], ctx: &ShadeContext, material_of: impl Fn(usize) -> u32) {
+/// `positions` and `normals` are the posed mesh's (world space); `tints`
+/// its vertex colours, where it has them.
+pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], tints: Option<&[Vec3]>, indices: &[[u32; 3]], ctx: &ShadeContext, material_of: impl Fn(usize) -> u32) {
     let mut material = vec![u32::MAX; positions.len()];
     for (f, t) in indices.iter().enumerate() {
         for &v in t {
@@ -64,8 +65,9 @@ pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], i
         if m == u32::MAX || n == Vec3::ZERO {
             return (Vec3::ZERO, Vec3::ZERO);
         }
-        let front = ctx.light(m, p, n);
-        let back = if ctx.two_sided { ctx.light(m, p, -n) } else { front };
+        let tint = tints.map(|c| c[i]);
+        let front = ctx.light(m, p, n, tint);
+        let back = if ctx.two_sided { ctx.light(m, p, -n, tint) } else { front };
         (front, back)
     };
     let n = positions.len();

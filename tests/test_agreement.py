@@ -60,6 +60,8 @@ FACTORS = {
     "view": ["outside", "inside"],
     "two_sided": [False, True],
     "cull": [False, True],
+    # Vertex colours (README 'Vertex colours'), multiplying kd and ka.
+    "colours": [False, True],
 }
 
 # Tolerances (see the module docstring for why).
@@ -106,7 +108,7 @@ MATRIX = all_pairs(FACTORS, allowed)
 def scene_id(i: int, c: dict) -> str:
     return (
         f"{i:02d}-{c['mesh']}-{c['shading']}-{c['specular']}-{'local' if c['local_viewer'] else 'infinite'}"
-        f"-{c['light']}-{c['projection'][:5]}-{c['view']}{'-2sided' if c['two_sided'] else ''}{'-cull' if c['cull'] else ''}"
+        f"-{c['light']}-{c['projection'][:5]}-{c['view']}{'-2sided' if c['two_sided'] else ''}{'-cull' if c['cull'] else ''}{'-colours' if c['colours'] else ''}"
     )
 
 
@@ -147,6 +149,16 @@ def make_mesh(kind: str, variant: int):
     return raster.Mesh.from_obj(path)
 
 
+def with_colours(mesh):
+    """The mesh with smoothly varying vertex colours in [0.05, 1] (its normals
+    kept as shading uses them; its own materials give way to the scene's)."""
+    p = mesh.positions.astype(np.float64)
+    (cx, cy, cz), r = mesh.bounding_sphere()
+    q = (p - (cx, cy, cz)) / r
+    colours = 0.525 + 0.475 * np.sin(3.0 * q + np.array([0.0, 2.0, 4.0]))
+    return raster.Mesh(mesh.positions, mesh.indices, normals=mesh.vertex_normals, colors=colours.astype(np.float32))
+
+
 def unit(v):
     v = np.asarray(v, dtype=np.float64)
     return v / np.linalg.norm(v)
@@ -156,6 +168,8 @@ def build(i: int):
     """Scene ``i`` of the matrix: (scene, camera, width, height, render keywords)."""
     c = MATRIX[i]
     mesh = make_mesh(c["mesh"], occurrence(i, "mesh"))
+    if c["colours"]:
+        mesh = with_colours(mesh)
     (cx, cy, cz), r = mesh.bounding_sphere()
     centre = np.array([cx, cy, cz])
     width, height = SIZES[i % len(SIZES)]

@@ -144,7 +144,13 @@ class SpotLight(Light):
     def range(self) -> Optional[float]: ...
 
 class Mesh:
-    """A triangle mesh; normals are averaged (angle-weighted, over shared positions) if not given."""
+    """A triangle mesh; normals are averaged (angle-weighted, over shared positions) if not given.
+
+    ``colors`` (N, 3), linear RGB, finite and non-negative: per-vertex colours that multiply the
+    material's ``kd`` and ``ka`` (not ``ks`` or ``ke``), as Blender and MeshLab use them;
+    interpolated per pixel for Phong, lit at the vertices for Gouraud, averaged at the centroid
+    for flat. OBJ files give them as ``v x y z r g b``.
+    """
 
     def __init__(
         self,
@@ -152,13 +158,15 @@ class Mesh:
         indices: npt.ArrayLike,
         normals: Optional[npt.ArrayLike] = None,
         crease_angle: Optional[float] = None,
+        colors: Optional[npt.ArrayLike] = None,
     ) -> None: ...
     @staticmethod
     def from_obj(path: StrPath, crease_angle: Optional[float] = None, allow_outside_paths: bool = False) -> Mesh: ...
     @staticmethod
     def from_file(path: StrPath, crease_angle: Optional[float] = None, allow_outside_paths: bool = False) -> Mesh: ...
     @staticmethod
-    def from_trimesh(mesh: object, crease_angle: Optional[float] = None) -> Mesh: ...
+    def from_trimesh(mesh: object, crease_angle: Optional[float] = None) -> Mesh:
+        """From ``vertices`` and ``faces``; ``visual.vertex_colors / 255`` (RGB) where ``visual.kind == "vertex"``."""
     @staticmethod
     def uv_sphere(radius: float = 1.0, segments: int = 64, rings: int = 32) -> Mesh: ...
     @staticmethod
@@ -173,6 +181,9 @@ class Mesh:
     def indices(self) -> npt.NDArray[np.uint32]: ...
     @property
     def normals(self) -> Optional[npt.NDArray[np.float32]]: ...
+    @property
+    def colors(self) -> Optional[npt.NDArray[np.float32]]:
+        """The vertex colours (N, 3), or None."""
     @property
     def vertex_normals(self) -> npt.NDArray[np.float32]: ...
     @property
@@ -326,6 +337,9 @@ class Frame:
     def bary(self) -> Optional[npt.NDArray[np.float32]]: ...
     @property
     def normals(self) -> Optional[npt.NDArray[np.float32]]: ...
+    @property
+    def colors(self) -> Optional[npt.NDArray[np.float32]]:
+        """The vertex colours (N, 3), or None."""
     @property
     def error_bounds(self) -> Optional[npt.NDArray[np.float32]]: ...
     @property

@@ -533,6 +533,7 @@ class Triangles:
     material: np.ndarray  # (F,) index into the material table
     view_depth: np.ndarray  # (F, 3)
     clip: np.ndarray  # (F, 3, 4)
+    tint: np.ndarray  # (F, 3, 3) corner vertex colours, 1 where the mesh has none
 
 
 def posed(mesh, model):
@@ -573,8 +574,9 @@ def gather_triangles(scene, view, proj):
         table.extend(mats)
         v = transform(view, np.concatenate([positions.astype(np.float64), np.ones((len(positions), 1))], axis=1))
         c = transform(proj, v)
-        parts.append((p[ok], n[ok], face[ok], ids[ok], (-v[:, 2])[indices][ok], c[indices][ok]))
-    joined = [np.concatenate([part[i] for part in parts]) for i in range(6)]
+        colors = np.ones((len(positions), 3)) if mesh.colors is None else np.asarray(mesh.colors, dtype=np.float64)
+        parts.append((p[ok], n[ok], face[ok], ids[ok], (-v[:, 2])[indices][ok], c[indices][ok], colors[indices][ok]))
+    joined = [np.concatenate([part[i] for part in parts]) for i in range(7)]
     return Triangles(*joined), table
 
 
@@ -602,12 +604,14 @@ def assemble(tris: Triangles, width, height, cull_back_faces):
     return set_up(X, Y, z, inv_w, beta, tri, order, cull_back_faces)
 
 
-def surface(table, material):
-    """The material table gathered at per-point material indices."""
+def surface(table, material, tint=None):
+    """The material table gathered at per-point material indices; ``tint``
+    (per point, a vertex colour) multiplies ``ka`` and ``kd`` (README 'Vertex colours')."""
     rows = lambda get: np.array([get(m) for m in table], dtype=np.float64)
     ka, kd, ks, ke = (rows(lambda m, a=a: getattr(m, a)) for a in ("ka", "kd", "ks", "ke"))
     p = rows(lambda m: m.shininess)
-    return Surface(ka[material], kd[material], ks[material], ke[material], p[material])
+    t = 1.0 if tint is None else tint
+    return Surface(ka[material] * t, kd[material] * t, ks[material], ke[material], p[material])
 
 
 def render(
@@ -715,12 +719,12 @@ def shade_flat(scene, tris, table, model, t, flip, eye, target, local_viewer):
     centroid = tris.p[t].sum(1) / 3.0
     N = tris.face[t] * flip[:, None]
     V = viewer(centroid, eye, target, local_viewer)
-    return shade(scene, surface(table, tris.material[t]), model, centroid, N, V)
+    return shade(scene, surface(table, tris.material[t], tris.tint[t].sum(1) / 3.0), model, centroid, N, V)
 
 
 def shade_gouraud_corners(scene, tris, table, model, t, flip, eye, target, local_viewer):
     """gouraud: each corner lit at its position with its vertex normal; (n, 3 corners, rgb)."""
-    s = surface(table, np.repeat(tris.material[t], 3))
+    s = surface(table, np.repeat(tris.material[t], 3), tris.tint[t].reshape(-1, 3))
     P = tris.p[t].reshape(-1, 3)
     N = (tris.n[t] * flip[:, None, None]).reshape(-1, 3)
     V = viewer(P, eye, target, local_viewer)
@@ -737,7 +741,7 @@ def shade_phong(scene, tris, table, model, t, flip, b, eye, target, local_viewer
     with np.errstate(divide="ignore", invalid="ignore"):
         N = np.where(good[:, None], N / np.sqrt(np.where(good, len2, 1.0))[:, None], tris.face[t] * flip[:, None])
     V = viewer(P, eye, target, local_viewer)
-    c = shade(scene, surface(table, tris.material[t]), model, P, N, V)
+    c = shade(scene, surface(table, tris.material[t], np.einsum("ni,nic->nc", b, tris.tint[t])), model, P, N, V)
     return c, np.clip(c, 0.0, 1.0)
 
 
