@@ -25,6 +25,7 @@ pub mod render;
 pub mod shade;
 pub mod shapes;
 pub mod stl;
+pub mod supersample;
 pub mod transform;
 pub mod transparent;
 pub mod vertex;

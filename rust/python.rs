@@ -895,7 +895,7 @@ impl PyScene {
 
     /// Render the scene to a Frame. The GIL is released while rendering, and
     /// Ctrl-C stops a long render within a fraction of a second.
-    #[pyo3(signature = (camera, width, height, shading="phong", specular="blinn", local_viewer=None, two_sided=false, cull_back_faces=false, threads=None, linear=false, depth=false, ids=false, tolerance=1.0, error_bounds=false, dry_run=false, bary=false, normals=false, srgb=false, bit_depth=8, alpha=false, refraction="double"))]
+    #[pyo3(signature = (camera, width, height, shading="phong", specular="blinn", local_viewer=None, two_sided=false, cull_back_faces=false, threads=None, linear=false, depth=false, ids=false, tolerance=1.0, error_bounds=false, dry_run=false, bary=false, normals=false, srgb=false, bit_depth=8, alpha=false, refraction="double", samples=1))]
     #[allow(clippy::too_many_arguments)]
     fn render(
         &self,
@@ -921,6 +921,7 @@ impl PyScene {
         bit_depth: u32,
         alpha: bool,
         refraction: &str,
+        samples: u32,
     ) -> PyResult<PyFrame> {
         if bit_depth != 8 && bit_depth != 16 {
             return Err(invalid(format!("bit_depth must be 8 or 16, got {bit_depth}")));
@@ -949,6 +950,7 @@ impl PyScene {
             dry_run,
             refraction: parse_refraction(refraction)?,
             isa: None,
+            samples,
         };
         let scene = Scene {
             items: self.items.iter().map(|(m, mat, t)| SceneItem { mesh: m.get().0.clone(), material: mat.as_ref().map(|m| m.0.clone()), transform: *t }).collect(),

@@ -18,6 +18,7 @@ use crate::normals::face_normal;
 use crate::raster::scan::{scan_triangle, Band};
 use crate::raster::setup::{prepare, to_window, Needs, Prepared};
 use crate::refraction::Glass;
+use crate::supersample;
 use crate::shade::{self, Corners, FlatShader, GouraudShader, PhongShader, ShadeContext, ShadingMode, Triangle};
 use crate::transform::{pose, Posed, Transform};
 use crate::transparent::{Layer, NormalShader, Refraction, Resolve, Surface};
@@ -95,6 +96,8 @@ pub struct RenderSettings {
     pub refraction: Refraction,
     /// The span loop's instruction set; None: `Isa::detect()`.
     pub isa: Option<Isa>,
+    /// Sub-samples a pixel for anti-aliasing: 1, 4, 9 or 16 (supersample.rs).
+    pub samples: u32,
 }
 
 impl Default for RenderSettings {
@@ -121,6 +124,7 @@ impl Default for RenderSettings {
             error_bounds: false,
             refraction: Refraction::Double,
             isa: None,
+            samples: 1,
         }
     }
 }
@@ -170,7 +174,24 @@ fn thread_pool(threads: Option<usize>) -> Result<Arc<rayon::ThreadPool>> {
 pub fn render(scene: &Scene, camera: &Camera, settings: &RenderSettings, cancel: &AtomicBool) -> Result<Frame> {
     check_size(settings.width, settings.height)?;
     check_tolerance(settings.tolerance)?;
-    thread_pool(settings.threads)?.install(|| render_in_pool(scene, camera, settings, cancel))
+    let n = supersample::factor(settings)?;
+    let pool = thread_pool(settings.threads)?;
+    if n == 1 {
+        return pool.install(|| render_in_pool(scene, camera, settings, cancel, outputs::finish));
+    }
+    // Drawn n times larger, finished there but for the encodings, then reduced.
+    let big = RenderSettings { width: settings.width * n, height: settings.height * n, ..settings.clone() };
+    let (width, height) = (settings.width as usize, settings.height as usize);
+    pool.install(|| {
+        render_in_pool(scene, camera, &big, cancel, |frame, big, zbuf, bary, colour, instances| {
+            outputs::finish(frame, &RenderSettings { srgb: false, rgb16: false, alpha: false, ..big.clone() }, zbuf, bary, None, instances);
+            let colour = colour.expect("a supersampled render keeps its colour");
+            let (small, colour) = supersample::reduce(frame, zbuf, colour, n as usize, width, height, settings.alpha);
+            *frame = small;
+            // The encodings of the reduced colour; everything else is done.
+            outputs::finish(frame, &RenderSettings { alpha: false, bary: false, normals: false, ids: true, ..settings.clone() }, &[], None, Some(&colour), &[]);
+        })
+    })
 }
 
 /// One setup job's output: its triangles, and per band the indices of those that touch it.
@@ -443,7 +464,9 @@ fn item_materials<'a>(item: &'a SceneItem, default: &'a [Material]) -> &'a [Mate
     }
 }
 
-fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, cancel: &AtomicBool) -> Result<Frame> {
+/// Draw the frame and hand it to `finish`: `outputs::finish`, or for
+/// supersampling that and the reduction (the arguments are `outputs::finish`'s).
+fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, cancel: &AtomicBool, finish: impl FnOnce(&mut Frame, &RenderSettings, &[f32], Option<Vec<f32>>, Option<&[f32]>, &[outputs::Instance])) -> Result<Frame> {
     let (width, height) = (settings.width as usize, settings.height as usize);
     let default_material = [Material::default()];
     // The scene's materials, items' tables one after another, by their glass.
@@ -460,10 +483,10 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
     let mut linear = settings.linear.then(|| vec![0f32; 3 * pixels]);
     let mut depth = settings.depth.then(|| vec![0f32; pixels]);
     // The barycentrics of mirrored instances and the normal map are finished from the ids (outputs.rs).
-    let finish = settings.bary || settings.normals;
-    let mut ids = (settings.ids || finish).then(|| vec![0i64; pixels]);
-    let mut bary = finish.then(|| vec![0f32; 3 * pixels]);
-    let mut colour = (settings.srgb || settings.rgb16).then(|| vec![0f32; 3 * pixels]);
+    let from_ids = settings.bary || settings.normals;
+    let mut ids = (settings.ids || from_ids).then(|| vec![0i64; pixels]);
+    let mut bary = from_ids.then(|| vec![0f32; 3 * pixels]);
+    let mut colour = (settings.srgb || settings.rgb16 || settings.samples > 1).then(|| vec![0f32; 3 * pixels]);
     // Per instance: its first triangle id, and where the normal map needs it, its posed vertices.
     let mut instances: Vec<outputs::Instance> = Vec::with_capacity(scene.items.len());
     let mut report = Vec::with_capacity(scene.items.len());
@@ -574,9 +597,9 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
     if cancel.load(Ordering::Relaxed) {
         return Err(Error::Cancelled);
     }
-    if let (Some([back, front]), Some(colour), Some(view_depth)) = (&layers, linear.as_mut(), depth.as_ref()) {
+    if let (Some([back, front]), Some(lin), Some(view_depth)) = (&layers, linear.as_mut(), depth.as_ref()) {
         let background = Environment::Solid(scene.background);
-        let opaque_colour = colour.clone();
+        let opaque_colour = lin.clone();
         let resolve = Resolve {
             camera,
             environment: scene.environment.as_ref().unwrap_or(&background),
@@ -588,7 +611,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             opaque_z: &zbuf,
             opaque_depth: view_depth,
         };
-        resolve.draw(width, height, &mut rgb, colour);
+        resolve.draw(width, height, &mut rgb, lin, colour.as_deref_mut());
     }
     if !want_linear {
         linear = None;
@@ -597,7 +620,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         depth = None;
     }
     let mut frame = Frame { width: settings.width, height: settings.height, rgb, linear, depth, ids, report, error_bounds, ..Default::default() };
-    outputs::finish(&mut frame, settings, &zbuf, bary, colour.as_deref(), &instances);
+    finish(&mut frame, settings, &zbuf, bary, colour.as_deref(), &instances);
     Ok(frame)
 }
 

@@ -200,9 +200,15 @@ const MIN_AXIAL: f32 = 1e-3;
 impl Resolve<'_> {
     /// Draw the transparent surfaces over the opaque image: `rgb` and
     /// `linear` of a `width` x `height` frame.
-    pub fn draw(&self, width: usize, height: usize, rgb: &mut [u8], linear: &mut [f32]) {
+    /// `clamped`, where kept, is the clamped colour before quantisation (for
+    /// the sRGB and 16-bit encodings, and supersampling's box filter).
+    pub fn draw(&self, width: usize, height: usize, rgb: &mut [u8], linear: &mut [f32], clamped: Option<&mut [f32]>) {
         let screen = Screen::new(self.camera, width, height);
-        rgb.par_chunks_mut(3 * width).zip(linear.par_chunks_mut(3 * width)).enumerate().for_each(|(y, (rgb, linear))| {
+        let clamped_rows: Vec<Option<&mut [f32]>> = match clamped {
+            Some(c) => c.chunks_mut(3 * width).map(Some).collect(),
+            None => (0..height).map(|_| None).collect(),
+        };
+        rgb.par_chunks_mut(3 * width).zip(linear.par_chunks_mut(3 * width)).zip(clamped_rows).enumerate().for_each(|(y, ((rgb, linear), mut clamped))| {
             for x in 0..width {
                 let i = y * width + x;
                 let Some((g, n, depth)) = self.front.at(i) else { continue };
@@ -216,6 +222,9 @@ impl Resolve<'_> {
                 linear[3 * x..3 * x + 3].copy_from_slice(&c.to_array());
                 for k in 0..3 {
                     rgb[3 * x + k] = quantise(c[k]);
+                }
+                if let Some(out) = clamped.as_deref_mut() {
+                    out[3 * x..3 * x + 3].copy_from_slice(&c.clamp(Vec3::ZERO, Vec3::ONE).to_array());
                 }
             }
         });

@@ -314,14 +314,19 @@ def test_quick_bench_end_to_end(tmp_path):
     assert {r.scene for r in ladder} == {"sphere p=100", "torus p=100"}
     measured = [r for r in ladder if r.err_mean is not None]
     assert measured and all(r.err_mean >= 0 and r.covered_both > 0 for r in measured)
-    assert {r.study for r in rows} == {"ladder", "pixels", "mach", "refraction"}
+    assert {r.study for r in rows} == {"ladder", "pixels", "mach", "refraction", "antialiasing"}
+    aa = {r.shading: r for r in rows if r.study == "antialiasing"}
+    assert set(aa) == {f"samples={n}" for n in bench.AA_SAMPLES}
+    # More sub-samples, less edge error (even on the quick run's coarse sphere), and more time.
+    assert aa["samples=16"].err_mean < aa["samples=4"].err_mean < aa["samples=1"].err_mean
+    assert all(r.edge_pixels > 100 for r in aa.values())
     glass = {r.shading: r for r in rows if r.study == "refraction"}
     assert set(glass) == {"opaque"} | {f"refraction={m}" for m in bench.REFRACTIONS}
     assert glass["refraction=double"].err_mean < glass["refraction=single"].err_mean < glass["refraction=none"].err_mean
     assert glass["opaque"].err_mean is None and all(r.ms_median > 0 for r in glass.values())
     assert any(r.renderer == "reference" for r in rows)
     text = (tmp_path / "bench.md").read_text()
-    assert "## How cost grows" in text and "## Mach bands" in text and "## Every measurement" in text and "## Refraction" in text
+    assert "## How cost grows" in text and "## Mach bands" in text and "## Every measurement" in text and "## Refraction" in text and "## Anti-aliasing" in text
     assert "raster phong/blinn" in done.stderr or "raster    phong/blinn" in done.stderr
     try:
         import matplotlib  # noqa: F401

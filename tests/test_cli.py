@@ -200,6 +200,17 @@ def test_background(model, render_image):
     assert tuple(render_image(model)[0, 0]) == (0, 0, 0)  # black by default
 
 
+def test_samples_anti_alias_the_edges(model, render_image, tmp_path, capsys):
+    plain, smooth = render_image(model).astype(int), render_image(model, "--samples", "4").astype(int)
+    grey = lambda img: img.max(axis=2)
+    # Silhouette pixels take values between the background and the surface: more distinct levels.
+    assert len(np.unique(grey(smooth))) > len(np.unique(grey(plain)))
+    assert np.abs(smooth - plain).mean() < 10  # the same picture
+    with pytest.raises(SystemExit) as e:
+        main(["render", str(model), "-o", str(tmp_path / "x.png"), "--samples", "3"])
+    assert e.value.code == 2 and "--samples" in capsys.readouterr().err
+
+
 def test_two_sided_and_cull(quad_obj, render_image):
     # Seen from behind (-z), with the default key light on the camera's side.
     behind = ("--eye", "0,0,-4", "--target", "0,0,0")

@@ -36,6 +36,8 @@ __all__ = [
     "hit_unit_sphere",
     "project",
     "rays",
+    "rays_at",
+    "sphere_coverage",
     "torus_distance",
     "torus_normal",
     "unit",
@@ -60,9 +62,15 @@ def basis(camera: _raster.Camera) -> Tuple[Array, Array, Array, Array]:
 
 def rays(camera: _raster.Camera, width: int, height: int) -> Tuple[Array, Array]:
     """Origin and unit direction (H, W, 3) of the ray through every pixel centre."""
+    return rays_at(camera, width, height, (np.arange(width) + 0.5)[None, :], (np.arange(height) + 0.5)[:, None])
+
+
+def rays_at(camera: _raster.Camera, width: int, height: int, xw: Array, yw: Array) -> Tuple[Array, Array]:
+    """Origin and unit direction (..., 3) of the rays through window points
+    ``(xw, yw)`` (pixels, y down; arrays that broadcast together)."""
     eye, s, u, f = basis(camera)
-    x = ((np.arange(width) + 0.5) / width * 2 - 1)[None, :, None]
-    y = (1 - (np.arange(height) + 0.5) / height * 2)[:, None, None]
+    x = (np.asarray(xw, dtype=np.float64) / width * 2 - 1)[..., None]
+    y = (1 - np.asarray(yw, dtype=np.float64) / height * 2)[..., None]
     if camera.is_orthographic:
         hy = camera.height / 2
         origin = eye + x * (hy * width / height) * s + y * hy * u
@@ -70,6 +78,25 @@ def rays(camera: _raster.Camera, width: int, height: int) -> Tuple[Array, Array]
     t = math.tan(math.radians(camera.fov) / 2)
     direction = unit(f + x * (t * width / height) * s + y * t * u)
     return np.broadcast_to(eye, direction.shape), direction
+
+
+def sphere_coverage(camera: _raster.Camera, width: int, height: int, n: int = 64) -> Array:
+    """The fraction (H, W) of each pixel that the exact unit sphere covers:
+    0 or 1 where all four corners and the centre agree (the silhouette is
+    smooth and far larger than a pixel), else the mean over an n x n grid of
+    rays inside the pixel (within 1/(2n) of the exact area)."""
+    def hit(xw, yw):
+        o, d = rays_at(camera, width, height, xw, yw)
+        b = (o * d).sum(-1)
+        return b * b - ((o * o).sum(-1) - 1.0) >= 0
+    corners = hit(np.arange(width + 1)[None, :], np.arange(height + 1)[:, None])
+    centres = hit((np.arange(width) + 0.5)[None, :], (np.arange(height) + 0.5)[:, None])
+    votes = corners[:-1, :-1].astype(int) + corners[1:, :-1] + corners[:-1, 1:] + corners[1:, 1:] + centres
+    coverage = (votes == 5).astype(np.float64)
+    g = (np.arange(n) + 0.5) / n
+    for y, x in np.argwhere((votes > 0) & (votes < 5)):
+        coverage[y, x] = hit(x + g[None, :], y + g[:, None]).mean()
+    return coverage
 
 
 def project(camera: _raster.Camera, p, width: int, height: int) -> Array:

@@ -19,7 +19,10 @@ the Mach bands (jumps in value and in slope across triangle edges). The
 refraction study times a glass sphere (SPEC.md 'Refraction') with no
 refraction, single-interface and two-interface refraction, and measures each
 against the exact two-interface ray trace (``analytic.exact_glass_sphere``),
-beside the same mesh drawn opaque (the cost of the passes).
+beside the same mesh drawn opaque (the cost of the passes). The
+anti-aliasing study measures the silhouette's edge error (each edge pixel's
+coverage against the exact sphere's, ``analytic.sphere_coverage``) and the
+cost of ``samples`` = 1, 4 and 16.
 
 DIR receives ``bench.csv`` (every measurement), ``bench.md`` (the tables)
 and ``bench.png`` (error against time at 512x512, with the Pareto front, and
@@ -169,6 +172,8 @@ class Grid:
     left_out: Tuple[str, ...] = field(default_factory=tuple)
     refraction_level: int = 25
     refraction_resolution: Resolution = (128, 128)
+    aa_level: int = 25
+    aa_resolution: Resolution = (128, 128)
 
 
 FULL = Grid(
@@ -192,9 +197,12 @@ FULL = Grid(
         "the Mach-band study uses raster only (sphere p=10, 528 triangles, 512x512, Blinn)",
         "auto shading runs in raster only: neither peer has an adaptive mode",
         "the refraction study runs in raster only, on one glass sphere (uv_sphere(1, 224, 112)) at 512x512",
+        "the anti-aliasing study runs in raster only, on one sphere (uv_sphere(1, 500, 250)) at 512x512",
     ),
     refraction_level=112,
     refraction_resolution=(512, 512),
+    aa_level=250,
+    aa_resolution=(512, 512),
 )
 
 QUICK = Grid(
@@ -314,7 +322,7 @@ def error_stats(render_linear: np.ndarray, render_rgb: np.ndarray, render_covere
 class Row:
     """One line of bench.csv: a timed (and possibly error-measured) render, or a Mach-band result."""
 
-    study: str  # ladder | pixels | mach
+    study: str  # ladder | pixels | mach | refraction | antialiasing
     scene: str
     renderer: str
     shading: str
@@ -344,6 +352,7 @@ class Row:
     value_jump_median: Optional[float] = None
     slope_jump_max: Optional[float] = None
     slope_jump_median: Optional[float] = None
+    edge_pixels: Optional[int] = None  # antialiasing: the silhouette pixels its edge error is over
 
     @property
     def method(self) -> str:
@@ -511,6 +520,41 @@ def refraction_study(level: int, size: Resolution, runs: int, threads: int, log:
         rows.append(Row("refraction", base[0], "raster", f"refraction={mode}", "-", *base[1:]).set_timing(timing).set_errors(errors))
         log(f"refraction | {mesh.num_triangles:>9,} tris | {w}x{h} | {mode}: {timing.median:8.1f} ms{describe_errors(errors)}")
     return rows
+
+
+# Anti-aliasing's sub-samples a pixel, as the study measures them.
+AA_SAMPLES = (1, 4, 16)
+
+
+def antialiasing_study(level: int, size: Resolution, runs: int, threads: int, log: "Progress") -> List[Row]:
+    """The edge error and cost of each of ``AA_SAMPLES``: a white sphere
+    (ambient only, so that a pixel's linear colour is its coverage) on black;
+    the error of a silhouette pixel (exact coverage strictly between 0 and 1,
+    or the render's) is its coverage minus the exact sphere's
+    (``analytic.sphere_coverage``), in levels."""
+    mesh = SPHERE.mesh(level)
+    scene = _raster.Scene(lights=[], ambient=1.0)
+    scene.add(mesh, _raster.Material(ka=1.0, kd=0.0, ks=0.0))
+    camera = _raster.Camera.perspective((0.0, 0.3, 4.0), (0.0, 0.0, 0.0), fov=35.0, near=0.5, far=20.0)
+    w, h = size
+    exact = analytic.sphere_coverage(camera, w, h)
+    rows = []
+    for samples in AA_SAMPLES:
+        coverage = scene.render(camera, w, h, linear=True, samples=samples, threads=threads).linear[..., 0].astype(np.float64)
+        timing, _ = time_frames(lambda: scene.render(camera, w, h, samples=samples, threads=threads), runs)
+        edge = ((exact > 0) & (exact < 1)) | ((coverage > 0) & (coverage < 1))
+        err = 255.0 * np.abs(coverage - exact)[edge]
+        row = Row("antialiasing", "white sphere", "raster", f"samples={samples}", "-", SPHERE.label(level), mesh.num_triangles, w, h).set_timing(timing)
+        row.err_mean, row.err_p99, row.err_max, row.edge_pixels = float(err.mean()), float(np.percentile(err, 99)), float(err.max()), int(edge.sum())
+        rows.append(row)
+        log(f"anti-aliasing | {mesh.num_triangles:>9,} tris | {w}x{h} | samples={samples}: {timing.median:8.1f} ms | edge error mean {row.err_mean:.1f}, max {row.err_max:.1f} levels")
+    return rows
+
+
+def antialiasing_table(rows: Sequence[Row]) -> str:
+    """The anti-aliasing study: cost and silhouette edge error per sample count."""
+    body = [[r.shading, fmt_ms(r), str(r.edge_pixels), fmt(r.err_mean), fmt(r.err_p99), fmt(r.err_max)] for r in rows if r.study == "antialiasing"]
+    return markdown_table(["method", "ms per frame", "edge pixels", "mean edge error", "p99", "max"], body)
 
 
 def refraction_table(rows: Sequence[Row]) -> str:
@@ -892,6 +936,20 @@ def write_markdown(rows: Sequence[Row], grid: Grid, info: Dict[str, str], notes:
             refraction_table(glass),
             "",
         ]
+    aa = [r for r in rows if r.study == "antialiasing"]
+    if aa:
+        r0 = aa[0]
+        lines += [
+            "## Anti-aliasing",
+            "",
+            f"A white sphere, {r0.mesh} ({r0.triangles:,} triangles), {r0.width}x{r0.height}, ambient light only, on black: "
+            "a pixel's linear colour is its coverage. Edge error: over the silhouette pixels (exact coverage, or the "
+            "render's, strictly between 0 and 1), the render's coverage against the exact sphere's (analytic.sphere_coverage), "
+            "in levels. samples=N: an even sqrt(N) x sqrt(N) grid of sub-samples a pixel, box-filtered.",
+            "",
+            antialiasing_table(aa),
+            "",
+        ]
     sweep = [r for r in rows if r.study == "pixels"]
     if sweep:
         lines += ["## Time against pixel count", ""]
@@ -1215,6 +1273,8 @@ def run_study(opts: Options, log: Optional[Progress] = None) -> Dict[str, Path]:
     rows += mach_bands(SCENES[grid.mach_scene], grid.mach_level, grid.mach_resolution, threads, truths)
     log("refraction")
     rows += refraction_study(grid.refraction_level, grid.refraction_resolution, grid.runs, threads, log)
+    log("anti-aliasing")
+    rows += antialiasing_study(grid.aa_level, grid.aa_resolution, grid.runs, threads, log)
     written = {"csv": out / "bench.csv", "markdown": out / "bench.md"}
     write_csv(rows, written["csv"])
     try:

@@ -164,6 +164,7 @@ def add_render_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--crease", type=float, help="split averaged normals at this angle in degrees")
     p.add_argument("--allow-outside-paths", action="store_true", help="open mtllib files outside the OBJ's folder")
     p.add_argument("--threads", type=int, help="render threads (default: all cores)")
+    p.add_argument("--samples", type=int, choices=(1, 4, 9, 16), default=None, help="anti-aliasing: sub-samples a pixel, box-filtered (default: 1, none)")
     p.add_argument("--srgb", action="store_true", help="encode the colour with the sRGB transfer function (default: linear values as they are)")
     p.add_argument("--rgba", action="store_true", help="add an alpha channel: opaque where a triangle is drawn, transparent elsewhere")
     p.add_argument("--bit-depth", type=int, choices=(8, 16), default=None, help="bits per channel of the PNG (default: 8)")
@@ -245,6 +246,8 @@ def output_options(args: argparse.Namespace) -> dict:
         options["bit_depth"] = args.bit_depth
     if args.threads is not None:
         options["threads"] = args.threads
+    if args.samples is not None:
+        options["samples"] = args.samples
     if args.depth or args.normals or args.ids:
         options.update(depth=True, normals=bool(args.normals), ids=bool(args.ids), bary=bool(args.ids))
     return options

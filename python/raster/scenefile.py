@@ -4,7 +4,7 @@ out.png``, or :func:`load` then :meth:`SceneFile.render`).
 The format (README.md 'Scene files' has it with an example)::
 
     [render]      size, shading, specular, tolerance, local_viewer, two_sided, cull,
-                  background, ambient, srgb, bit_depth, alpha, threads
+                  background, ambient, srgb, bit_depth, alpha, samples, threads
     [camera]      eye, target, up, fov, near, far, orthographic, height, direction
                   | view, projection  | fx, fy, cx, cy, extrinsics
     [[mesh]]      file | shape (sphere, torus, cube, plane) with its parameters;
@@ -149,6 +149,7 @@ RENDER = {
     "srgb": boolean,
     "bit_depth": one_of(8, 16),
     "alpha": boolean,
+    "samples": one_of(1, 4, 9, 16),
     "threads": integer,
 }
 CAMERA = {
