@@ -26,6 +26,7 @@ pub mod shade;
 pub mod shapes;
 pub mod stl;
 pub mod supersample;
+pub mod texture;
 pub mod transform;
 pub mod transparent;
 pub mod vertex;

@@ -2,6 +2,8 @@
 //! (SPEC.md, 'Lighting'), with the two per-light factors that depend only on
 //! distance and direction: `attenuation` and `spot_factor`.
 
+use crate::texture::Texture;
+use std::sync::Arc;
 use crate::refraction::Glass;
 use crate::lanes::Real;
 use glam::Vec3;
@@ -23,6 +25,9 @@ pub struct Material {
     /// Where set, the material is transparent (SPEC.md 'Refraction'): drawn
     /// by the transparent passes, not lit.
     pub glass: Option<Glass>,
+    /// A diffuse texture (MTL `map_Kd`): its sample multiplies `kd` and `ka`
+    /// on meshes with texture coordinates (texture.rs).
+    pub texture: Option<Arc<Texture>>,
 }
 
 impl Default for Material {
@@ -37,6 +42,7 @@ impl Default for Material {
             ke: Vec3::ZERO,
             shininess: 32.0,
             glass: None,
+            texture: None,
         }
     }
 }
@@ -66,13 +72,13 @@ impl Material {
         if !shininess.is_finite() || shininess < 0.0 {
             return Err(format!("shininess must be finite and >= 0, got {shininess}"));
         }
-        Ok(Material { name: name.to_string(), ka, kd, ks, ke, shininess, glass: None })
+        Ok(Material { name: name.to_string(), ka, kd, ks, ke, shininess, glass: None, texture: None })
     }
 
     /// A transparent material: no reflectances of its own, all its colour
     /// comes from the Fresnel split of what its rays see.
     pub fn transparent(name: &str, glass: Glass) -> Self {
-        Material { name: name.to_string(), ka: Vec3::ZERO, kd: Vec3::ZERO, ks: Vec3::ZERO, ke: Vec3::ZERO, shininess: 0.0, glass: Some(glass) }
+        Material { name: name.to_string(), ka: Vec3::ZERO, kd: Vec3::ZERO, ks: Vec3::ZERO, ke: Vec3::ZERO, shininess: 0.0, glass: Some(glass), texture: None }
     }
 }
 

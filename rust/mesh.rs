@@ -23,6 +23,9 @@ pub struct Mesh {
     /// file gave them: they multiply the material's `kd` and `ka` (README
     /// 'Vertex colours').
     pub colours: Option<Vec<Vec3>>,
+    /// Per-vertex texture coordinates (u, v), OBJ's convention: v = 0 at the
+    /// image's bottom; where given.
+    pub uvs: Option<Vec<[f32; 2]>>,
     /// The crease angle the averaged normals were split at, if any.
     pub crease_angle: Option<f32>,
     /// One index into `materials` per triangle.
@@ -34,7 +37,7 @@ pub struct Mesh {
 }
 
 /// Why an array mesh is invalid; the caller adds the file name where there is one.
-pub fn validate(positions: &[Vec3], indices: &[[u32; 3]], normals: Option<&[Vec3]>, colours: Option<&[Vec3]>) -> Result<(), String> {
+pub fn validate(positions: &[Vec3], indices: &[[u32; 3]], normals: Option<&[Vec3]>, colours: Option<&[Vec3]>, uvs: Option<&[[f32; 2]]>) -> Result<(), String> {
     if let Some((i, p)) = positions.iter().enumerate().find(|(_, p)| !p.is_finite()) {
         return Err(format!("vertex {i} has a non-finite coordinate {:?}", p.to_array()));
     }
@@ -58,6 +61,14 @@ pub fn validate(positions: &[Vec3], indices: &[[u32; 3]], normals: Option<&[Vec3
             return Err(format!("vertex {i} has a colour {:?} that is not finite and non-negative", c.to_array()));
         }
     }
+    if let Some(uvs) = uvs {
+        if uvs.len() != n {
+            return Err(format!("{} texture coordinates given for {n} vertices", uvs.len()));
+        }
+        if let Some((i, t)) = uvs.iter().enumerate().find(|(_, t)| !t[0].is_finite() || !t[1].is_finite()) {
+            return Err(format!("vertex {i} has a non-finite texture coordinate {t:?}"));
+        }
+    }
     if indices.is_empty() {
         return Err("the mesh has no triangles to draw".into());
     }
@@ -69,12 +80,14 @@ impl Mesh {
     /// least one triangle, one normal per vertex if normals are given.
     /// Without normals, they are averaged, split at `crease_angle` degrees if given.
     pub fn new(positions: Vec<Vec3>, indices: Vec<[u32; 3]>, normals: Option<Vec<Vec3>>, crease_angle: Option<f32>) -> Result<Mesh, String> {
-        Mesh::coloured(positions, indices, normals, None, crease_angle)
+        Mesh::with_attributes(positions, indices, normals, Attributes::default(), crease_angle)
     }
 
-    /// `new` with per-vertex colours (one per position, finite and non-negative).
-    pub fn coloured(positions: Vec<Vec3>, indices: Vec<[u32; 3]>, normals: Option<Vec<Vec3>>, mut colours: Option<Vec<Vec3>>, crease_angle: Option<f32>) -> Result<Mesh, String> {
-        validate(&positions, &indices, normals.as_deref(), colours.as_deref())?;
+    /// `new` with per-vertex colours (finite and non-negative) and texture
+    /// coordinates (finite), one per position where given.
+    pub fn with_attributes(positions: Vec<Vec3>, indices: Vec<[u32; 3]>, normals: Option<Vec<Vec3>>, attributes: Attributes, crease_angle: Option<f32>) -> Result<Mesh, String> {
+        let Attributes { mut colours, mut uvs } = attributes;
+        validate(&positions, &indices, normals.as_deref(), colours.as_deref(), uvs.as_deref())?;
         if let Some(a) = crease_angle {
             if !(a.is_finite() && (0.0..=180.0).contains(&a)) {
                 return Err(format!("crease angle must be in [0, 180] degrees, got {a}"));
@@ -88,16 +101,9 @@ impl Mesh {
             }
             (None, Some(a)) => {
                 let (p, t, n) = crease_split(&positions, &indices, a);
-                // Split vertices keep their original's colour.
-                colours = colours.map(|c| {
-                    let mut split = vec![Vec3::ZERO; p.len()];
-                    for (new, old) in t.iter().zip(&indices) {
-                        for k in 0..3 {
-                            split[new[k] as usize] = c[old[k] as usize];
-                        }
-                    }
-                    split
-                });
+                // Split vertices keep their original's colour and texture coordinates.
+                colours = colours.map(|c| split_attribute(&c, &t, &indices, p.len()));
+                uvs = uvs.map(|c| split_attribute(&c, &t, &indices, p.len()));
                 (p, t, None, n, Some(a))
             }
             (None, None) => {
@@ -112,6 +118,7 @@ impl Mesh {
             given_normals: given,
             normals,
             colours,
+            uvs,
             crease_angle: crease,
             material_ids: vec![0; n_tris],
             materials: Vec::new(),
@@ -142,6 +149,25 @@ impl Mesh {
     pub fn bounding_sphere(&self) -> (Vec3, f32) {
         self.sphere
     }
+}
+
+/// The optional per-vertex attributes of `Mesh::with_attributes`.
+#[derive(Clone, Debug, Default)]
+pub struct Attributes {
+    pub colours: Option<Vec<Vec3>>,
+    pub uvs: Option<Vec<[f32; 2]>>,
+}
+
+/// A per-vertex attribute carried over to the vertices `crease_split` made:
+/// each corner's new vertex takes its old vertex's value.
+fn split_attribute<T: Copy + Default>(values: &[T], new: &[[u32; 3]], old: &[[u32; 3]], n: usize) -> Vec<T> {
+    let mut out = vec![T::default(); n];
+    for (a, b) in new.iter().zip(old) {
+        for k in 0..3 {
+            out[a[k] as usize] = values[b[k] as usize];
+        }
+    }
+    out
 }
 
 fn bounds(positions: &[Vec3], indices: &[[u32; 3]]) -> (Vec3, Vec3) {
@@ -177,21 +203,26 @@ mod tests {
         let big = vec![Vec3::ZERO, Vec3::X, Vec3::splat(1e30)];
         assert!(Mesh::new(big, vec![[0, 1, 2]], None, None).is_err());
         assert!(Mesh::new(p.clone(), vec![[0, 1, 2]], Some(vec![Vec3::Z; 2]), None).is_err());
-        assert!(Mesh::coloured(p.clone(), vec![[0, 1, 2]], None, Some(vec![Vec3::ONE; 2]), None).unwrap_err().contains("2 vertex colours"));
-        assert!(Mesh::coloured(p, vec![[0, 1, 2]], None, Some(vec![Vec3::ONE, Vec3::NEG_ONE, Vec3::ONE]), None).unwrap_err().contains("vertex 1 has a colour"));
+        let colours = |c: Vec<Vec3>| Attributes { colours: Some(c), uvs: None };
+        assert!(Mesh::with_attributes(p.clone(), vec![[0, 1, 2]], None, colours(vec![Vec3::ONE; 2]), None).unwrap_err().contains("2 vertex colours"));
+        assert!(Mesh::with_attributes(p.clone(), vec![[0, 1, 2]], None, colours(vec![Vec3::ONE, Vec3::NEG_ONE, Vec3::ONE]), None).unwrap_err().contains("vertex 1 has a colour"));
+        let uvs = Attributes { colours: None, uvs: Some(vec![[0.0, 0.0], [f32::NAN, 0.0], [0.0, 1.0]]) };
+        assert!(Mesh::with_attributes(p, vec![[0, 1, 2]], None, uvs, None).unwrap_err().contains("vertex 1 has a non-finite texture coordinate"));
     }
 
     #[test]
-    fn crease_split_vertices_keep_their_colour() {
+    fn crease_split_vertices_keep_their_colour_and_texture_coordinates() {
         // Two faces of a cube corner at 90 degrees: split at 30, the shared vertices are duplicated.
         let p = vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z];
         let c = vec![Vec3::X, Vec3::Y, Vec3::Z, Vec3::ONE];
-        let m = Mesh::coloured(p, vec![[0, 1, 2], [0, 3, 1]], None, Some(c.clone()), Some(30.0)).unwrap();
+        let uvs: Vec<[f32; 2]> = (0..4).map(|i| [i as f32, 0.5]).collect();
+        let m = Mesh::with_attributes(p, vec![[0, 1, 2], [0, 3, 1]], None, Attributes { colours: Some(c.clone()), uvs: Some(uvs.clone()) }, Some(30.0)).unwrap();
         assert!(m.positions.len() > 4);
         let colours = m.colours.as_ref().unwrap();
         for (i, q) in m.positions.iter().enumerate() {
             let original = [Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z].iter().position(|o| o == q).unwrap();
             assert_eq!(colours[i], c[original]);
+            assert_eq!(m.uvs.as_ref().unwrap()[i], uvs[original]);
         }
     }
 }

@@ -6,7 +6,10 @@
 use crate::error::{Error, Result};
 use crate::light::Material;
 use crate::refraction::{Fresnel, Glass};
-use crate::mesh::{Mesh, MAX_COORDINATE};
+use crate::mesh::{Attributes, Mesh, MAX_COORDINATE};
+use crate::texture::{Texture, Wrap};
+use std::collections::HashMap;
+use std::sync::Arc;
 use crate::normals::face_normal;
 use crate::polygon::triangulate;
 use glam::Vec3;
@@ -137,6 +140,14 @@ fn drop_malformed_mtl_lines(text: &str) -> (String, Vec<(usize, &str)>) {
 
 /// MTL colours and glossiness to a Material; SPEC.md's colours are used as
 /// given. Missing values: Kd 0.8, Ka = Kd, Ks 0, Ke 0, Ns 32.
+/// The file and wrap mode of a `map_Kd` statement: its last word is the
+/// file; `-clamp on` clamps (MTL's default is to repeat).
+fn texture_spec(spec: &str) -> Option<(&str, Wrap)> {
+    let words: Vec<&str> = spec.split_whitespace().collect();
+    let clamp = words.windows(2).any(|w| w[0] == "-clamp" && w[1] == "on");
+    words.last().map(|f| (*f, if clamp { Wrap::Clamp } else { Wrap::Repeat }))
+}
+
 fn material_from_mtl(m: &tobj::Material) -> std::result::Result<Material, String> {
     if is_transparent_mtl(m) {
         let ior = m.optical_density.unwrap_or(DEFAULT_MTL_IOR);
@@ -205,12 +216,27 @@ pub fn load_obj(path: &Path, options: &ObjOptions) -> Result<Loaded> {
     };
     let mut warnings = warnings.into_inner();
     let mut mats: Vec<Material> = Vec::new();
+    // Textures by file, each read once; a file that cannot be read is a warning, and no texture.
+    let mut textures: HashMap<(PathBuf, Wrap), Option<Arc<Texture>>> = HashMap::new();
     if let Ok(list) = materials {
         for m in &list {
-            mats.push(material_from_mtl(m).unwrap_or_else(|e| {
+            let mut material = material_from_mtl(m).unwrap_or_else(|e| {
                 warnings.push(format!("{}: material '{}': {e}; using the default material for it", path.display(), m.name));
                 Material::default()
-            }));
+            });
+            if let Some((file, wrap)) = m.diffuse_texture.as_deref().and_then(texture_spec).filter(|_| material.glass.is_none()) {
+                let warn = |why: String| format!("{}: material '{}': {why}; drawing it with its Kd alone", path.display(), m.name);
+                if !options.allow_outside_paths && !inside_folder(&dir, Path::new(file)) {
+                    warnings.push(warn(format!("map_Kd '{file}' lies outside the OBJ's folder and was not opened (allow outside paths to open it)")));
+                } else {
+                    let full = dir.join(file);
+                    material.texture = textures
+                        .entry((full.clone(), wrap))
+                        .or_insert_with(|| Texture::load(&full, wrap).map(Arc::new).inspect_err(|e| warnings.push(warn(format!("texture {e}")))).ok())
+                        .clone();
+                }
+            }
+            mats.push(material);
         }
     }
     let mesh = build_mesh(path, &models, mats, options)?;
@@ -221,9 +247,10 @@ pub fn load_obj(path: &Path, options: &ObjOptions) -> Result<Loaded> {
 /// material id per triangle (a default material slot for faces with none).
 fn build_mesh(path: &Path, models: &[tobj::Model], mut materials: Vec<Material>, options: &ObjOptions) -> Result<Mesh> {
     let all_have_normals = models.iter().all(|m| m.mesh.normals.len() == m.mesh.positions.len());
-    // `v x y z r g b`: vertex colours, used where every vertex has one.
+    // `v x y z r g b`: vertex colours, used where every vertex has one; likewise `vt`.
     let all_have_colours = models.iter().all(|m| !m.mesh.vertex_color.is_empty() && m.mesh.vertex_color.len() == m.mesh.positions.len());
-    let (mut positions, mut normals, mut colours, mut indices, mut ids) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let all_have_uvs = models.iter().all(|m| !m.mesh.texcoords.is_empty() && 3 * m.mesh.texcoords.len() == 2 * m.mesh.positions.len());
+    let (mut positions, mut normals, mut colours, mut uvs, mut indices, mut ids) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut needs_default = false;
     let n_materials = materials.len();
     let mut poly = Vec::new();
@@ -237,6 +264,9 @@ fn build_mesh(path: &Path, models: &[tobj::Model], mut materials: Vec<Material>,
         }
         if all_have_colours {
             colours.extend(m.vertex_color.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])));
+        }
+        if all_have_uvs {
+            uvs.extend(m.texcoords.chunks_exact(2).map(|t| [t[0], t[1]]));
         }
         let id = match m.material_id {
             Some(i) if i < n_materials => i as u32,
@@ -271,8 +301,8 @@ fn build_mesh(path: &Path, models: &[tobj::Model], mut materials: Vec<Material>,
         materials.push(Material::default());
     }
     let given = all_have_normals.then_some(normals);
-    let colours = all_have_colours.then_some(colours);
-    let mesh = Mesh::coloured(positions, indices, given, colours, options.crease_angle).map_err(|e| obj_error(path, e))?;
+    let attributes = Attributes { colours: all_have_colours.then_some(colours), uvs: all_have_uvs.then_some(uvs) };
+    let mesh = Mesh::with_attributes(positions, indices, given, attributes, options.crease_angle).map_err(|e| obj_error(path, e))?;
     mesh.with_materials(materials, ids).map_err(|e| obj_error(path, e))
 }
 

@@ -8,7 +8,8 @@ use crate::error::Error;
 use crate::frame::{encode_gif, encode_png, write_atomically, write_png, Layout};
 use crate::light::{Attenuation, Light, LightColours, LightKind, Material};
 use crate::lighting::SpecularModel;
-use crate::mesh::Mesh;
+use crate::mesh::{Attributes, Mesh};
+use crate::texture::{Texture, Wrap};
 use crate::load::load_mesh;
 use crate::obj::{load_obj, Loaded, ObjOptions};
 use crate::render::{render, RenderSettings, Scene, SceneItem};
@@ -97,6 +98,18 @@ fn points(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Vec3>> {
     Ok(arr.as_slice()?.chunks_exact(3).map(|p| Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32)).collect())
 }
 
+/// Texture coordinates: an (N, 2) array of numbers.
+fn texture_coordinates(obj: &Bound<'_, PyAny>) -> PyResult<Vec<[f32; 2]>> {
+    let np = obj.py().import("numpy")?;
+    let arr = np.call_method1("asarray", (obj, "float64")).map_err(|_| PyTypeError::new_err("uvs must be an (N, 2) array of numbers"))?;
+    let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
+    if shape.len() != 2 || shape[1] != 2 {
+        return Err(invalid(format!("uvs must have shape (N, 2), got {shape:?}")));
+    }
+    let arr: PyReadonlyArray2<f64> = np.call_method1("ascontiguousarray", (arr,))?.extract()?;
+    Ok(arr.as_slice()?.chunks_exact(2).map(|t| [t[0] as f32, t[1] as f32]).collect())
+}
+
 fn triangles(obj: &Bound<'_, PyAny>) -> PyResult<Vec<[u32; 3]>> {
     let arr: PyReadonlyArray2<i64> = rows3(obj, "indices", "iu", "int64")?.extract()?;
     let s = arr.as_slice()?;
@@ -143,10 +156,33 @@ pub struct PyMaterial(Material);
 #[pymethods]
 impl PyMaterial {
     #[new]
-    #[pyo3(signature = (kd=ColourArg::Grey(0.8), ka=None, ks=ColourArg::Grey(0.25), ke=ColourArg::Grey(0.0), shininess=32.0, name="material"))]
-    fn new(kd: ColourArg, ka: Option<ColourArg>, ks: ColourArg, ke: ColourArg, shininess: f32, name: &str) -> PyResult<Self> {
+    #[pyo3(signature = (kd=ColourArg::Grey(0.8), ka=None, ks=ColourArg::Grey(0.25), ke=ColourArg::Grey(0.0), shininess=32.0, name="material", texture=None, wrap="repeat"))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(py: Python<'_>, kd: ColourArg, ka: Option<ColourArg>, ks: ColourArg, ke: ColourArg, shininess: f32, name: &str, texture: Option<PathBuf>, wrap: &str) -> PyResult<Self> {
         let kd: Vec3 = kd.into();
-        Material::new(name, ka.map_or(kd, Vec3::from), kd, ks.into(), ke.into(), shininess).map(PyMaterial).map_err(invalid)
+        let wrap = Wrap::parse(wrap).map_err(invalid)?;
+        let mut material = Material::new(name, ka.map_or(kd, Vec3::from), kd, ks.into(), ke.into(), shininess).map_err(invalid)?;
+        if let Some(path) = texture {
+            // A texture that cannot be read is a warning: the material is drawn with its kd alone.
+            match py.allow_threads(|| Texture::load(&path, wrap)) {
+                Ok(t) => material.texture = Some(Arc::new(t)),
+                Err(e) => {
+                    let message = format!("texture {e}; drawing the material with its kd alone");
+                    PyErr::warn(py, &py.get_type::<PyUserWarning>(), &std::ffi::CString::new(message).unwrap_or_default(), 1)?;
+                }
+            }
+        }
+        Ok(PyMaterial(material))
+    }
+    /// The texture's file, or None.
+    #[getter]
+    fn texture(&self) -> Option<PathBuf> {
+        self.0.texture.as_ref().map(|t| t.path.clone())
+    }
+    /// The texture's wrap mode ('repeat' or 'clamp'), or None without a texture.
+    #[getter]
+    fn wrap(&self) -> Option<&'static str> {
+        self.0.texture.as_ref().map(|t| t.wrap.name())
     }
     #[getter]
     fn ka(&self) -> (f32, f32, f32) {
@@ -479,13 +515,14 @@ pub struct PyMesh(Arc<Mesh>);
 #[pymethods]
 impl PyMesh {
     #[new]
-    #[pyo3(signature = (positions, indices, normals=None, crease_angle=None, colors=None))]
-    fn new(positions: &Bound<'_, PyAny>, indices: &Bound<'_, PyAny>, normals: Option<&Bound<'_, PyAny>>, crease_angle: Option<f32>, colors: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+    #[pyo3(signature = (positions, indices, normals=None, crease_angle=None, colors=None, uvs=None))]
+    fn new(positions: &Bound<'_, PyAny>, indices: &Bound<'_, PyAny>, normals: Option<&Bound<'_, PyAny>>, crease_angle: Option<f32>, colors: Option<&Bound<'_, PyAny>>, uvs: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let p = points(positions, "positions")?;
         let t = triangles(indices)?;
         let n = normals.map(|n| points(n, "normals")).transpose()?;
-        let c = colors.map(|c| points(c, "colors")).transpose()?;
-        Mesh::coloured(p, t, n, c, crease_angle).map(|m| PyMesh(Arc::new(m))).map_err(invalid)
+        let colours = colors.map(|c| points(c, "colors")).transpose()?;
+        let uvs = uvs.map(texture_coordinates).transpose()?;
+        Mesh::with_attributes(p, t, n, Attributes { colours, uvs }, crease_angle).map(|m| PyMesh(Arc::new(m))).map_err(invalid)
     }
 
     /// Load an OBJ file (and its MTL's materials). A missing or malformed MTL
@@ -529,7 +566,7 @@ impl PyMesh {
             }
             None => None,
         };
-        Self::new(&v, &f, None, crease_angle, colours.as_ref())
+        Self::new(&v, &f, None, crease_angle, colours.as_ref(), None)
     }
 
     /// A latitude-longitude sphere: 2 segments (rings - 1) triangles.
@@ -577,6 +614,11 @@ impl PyMesh {
     #[getter]
     fn vertex_normals<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
         vec3s_to_array(py, &self.0.normals)
+    }
+    /// The texture coordinates (N, 2), or None.
+    #[getter]
+    fn uvs<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f32>>> {
+        self.0.uvs.as_ref().map(|t| vec_to_array2(py, t.iter().flatten().copied().collect(), t.len(), 2))
     }
     /// The vertex colours (linear RGB), or None.
     #[getter]

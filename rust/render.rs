@@ -334,18 +334,22 @@ impl Assembly<'_> {
     fn emit(&self, f: usize, idx: &[usize; 3], pieces: &[Option<Prepared>], out: &mut ChunkWork) {
         let Some(corners) = self.corners(f, idx) else { return };
         let positions = corners.positions;
+        let uv = |k: usize| self.mesh.uvs.as_ref().map_or([0.0; 2], |t| t[idx[k]].map(f64::from));
         let attr = |k: usize| {
             let p = positions[k];
-            [p.x as f64, p.y as f64, p.z as f64, self.verts.view_depth[idx[k]]]
+            [p.x as f64, p.y as f64, p.z as f64, self.verts.view_depth[idx[k]], uv(k)[0], uv(k)[1]]
         };
         let attrs = [attr(0), attr(1), attr(2)];
         let mut counted = false;
         let id = self.first_id + f as u32;
         // Transparent triangles go to the transparent passes, which read Phong's normals.
-        let transparent = self.ctx.materials[corners.material as usize].glass.is_some();
+        let material = &self.ctx.materials[corners.material as usize];
+        let transparent = material.glass.is_some();
+        // A texture varies inside a triangle: textured triangles are drawn in Phong, sampled per pixel.
+        let textured = material.texture.is_some() && self.mesh.uvs.is_some() && !transparent;
         for p in pieces.iter().flatten() {
-            let bounds = if transparent { None } else { self.bounds_for(&corners, p) };
-            let mode = if transparent { ShadingMode::Phong } else { self.mode_for(bounds) };
+            let bounds = if transparent || textured { None } else { self.bounds_for(&corners, p) };
+            let mode = if transparent || textured { ShadingMode::Phong } else { self.mode_for(bounds) };
             if !counted {
                 out.drawn[mode as usize] += 1;
                 out.bounds.extend(bounds.map(|b| (id, b)));
@@ -357,9 +361,10 @@ impl Assembly<'_> {
                 weights: mode != ShadingMode::Flat || self.settings.bary || self.settings.normals,
                 position: mode == ShadingMode::Phong && !transparent,
                 view_depth: self.settings.depth || transparent,
+                uv: textured,
             };
             let tinted = corners.tints.is_some();
-            out.push(Triangle { setup: p.finish(&attrs, needs), a, b, face_normal, material: corners.material, mode, transparent, tinted, id });
+            out.push(Triangle { setup: p.finish(&attrs, needs), a, b, face_normal, material: corners.material, mode, transparent, tinted, textured, id });
         }
     }
 }
@@ -398,7 +403,8 @@ impl Isa {
 /// chosen once per triangle, never per pixel.
 #[inline(always)]
 fn scan_band(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool) {
-    let (phong, tinted) = (PhongShader::<false>(ctx), PhongShader::<true>(ctx));
+    let (phong, tinted) = (PhongShader::<false, false>(ctx), PhongShader::<true, false>(ctx));
+    let (textured, both) = (PhongShader::<false, true>(ctx), PhongShader::<true, true>(ctx));
     for work in chunks {
         for (k, &t) in work.bins[bi].iter().enumerate() {
             if k % CANCEL_EVERY == 0 && cancel.load(Ordering::Relaxed) {
@@ -411,8 +417,12 @@ fn scan_band(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContex
             match tri.mode {
                 ShadingMode::Flat => scan_triangle(tri, &FlatShader, band),
                 ShadingMode::Gouraud => scan_triangle(tri, &GouraudShader, band),
-                ShadingMode::Phong | ShadingMode::Auto if tri.tinted => scan_triangle(tri, &tinted, band),
-                ShadingMode::Phong | ShadingMode::Auto => scan_triangle(tri, &phong, band),
+                ShadingMode::Phong | ShadingMode::Auto => match (tri.tinted, tri.textured) {
+                    (false, false) => scan_triangle(tri, &phong, band),
+                    (true, false) => scan_triangle(tri, &tinted, band),
+                    (false, true) => scan_triangle(tri, &textured, band),
+                    (true, true) => scan_triangle(tri, &both, band),
+                },
             }
         }
     }

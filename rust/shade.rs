@@ -5,7 +5,7 @@
 use crate::light::Material;
 use crate::lanes::{Lanes, Real, V3};
 use crate::lighting::{shade, Lights, SpecularModel, Viewer};
-use crate::raster::scan::{Pixels, Shaded, SpanShader};
+use crate::raster::scan::{Pixels, Shaded, SpanShader, UV};
 use crate::raster::setup::Setup;
 use glam::Vec3;
 
@@ -79,6 +79,8 @@ pub struct Triangle {
     pub transparent: bool,
     /// Phong: its mesh has vertex colours, interpolated per pixel from `a`.
     pub tinted: bool,
+    /// Phong: its material has a texture, sampled per pixel at the UV planes.
+    pub textured: bool,
     /// Its index in the scene (meshes' triangles numbered in order), for the id buffer.
     pub id: u32,
 }
@@ -143,8 +145,9 @@ pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool) -
 pub struct FlatShader;
 pub struct GouraudShader;
 /// Phong; `TINTED`: with the vertex colours of `Triangle::a` interpolated
-/// per pixel (a shader of its own, so the untinted loop has no trace of it).
-pub struct PhongShader<'a, const TINTED: bool>(pub &'a ShadeContext<'a>);
+/// per pixel; `TEXTURED`: times the material's texture at the pixel's
+/// texture coordinates (shaders of their own, so the plain loop has no trace of them).
+pub struct PhongShader<'a, const TINTED: bool, const TEXTURED: bool>(pub &'a ShadeContext<'a>);
 
 impl SpanShader<Triangle> for FlatShader {
     const WEIGHTS: bool = false;
@@ -182,12 +185,18 @@ pub fn pixel_normal(t: &Triangle, b: &[Lanes; 3]) -> V3<Lanes> {
     V3::select(usable, n.div(len2.sqrt()), V3::splat(t.face_normal))
 }
 
-impl<const TINTED: bool> SpanShader<Triangle> for PhongShader<'_, TINTED> {
+impl<const TINTED: bool, const TEXTURED: bool> SpanShader<Triangle> for PhongShader<'_, TINTED, TEXTURED> {
     const WEIGHTS: bool = true;
     #[inline(always)]
     fn shade(&self, t: &Triangle, px: &Pixels) -> (V3<Lanes>, V3<Lanes>) {
         let p = V3 { x: px.attribute(0), y: px.attribute(1), z: px.attribute(2) };
-        let tint = TINTED.then(|| mix(&t.a, &px.b));
+        let mut tint = TINTED.then(|| mix(&t.a, &px.b));
+        if TEXTURED {
+            if let Some(texture) = &self.0.materials[t.material as usize].texture {
+                let texel = texture.sample(px.attribute(UV[0]), px.attribute(UV[1]));
+                tint = Some(tint.map_or(texel, |c| c * texel));
+            }
+        }
         let c = self.0.light_points(t.material, p, pixel_normal(t, &px.b), tint);
         (c, c.clamp01())
     }

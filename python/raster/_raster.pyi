@@ -1,6 +1,7 @@
 """Type stubs for the compiled core, ``raster._raster``."""
 
 from os import PathLike
+from pathlib import Path
 from typing import Any, Literal, Optional, Sequence, Union
 
 import numpy as np
@@ -14,7 +15,14 @@ class ObjError(ValueError):
     """A malformed OBJ file, or one with nothing to draw; names the file and line."""
 
 class Material:
-    """Reflectances for SPEC.md's lighting; ``ka`` defaults to ``kd``."""
+    """Reflectances for SPEC.md's lighting; ``ka`` defaults to ``kd``.
+
+    ``texture``: a PNG or JPEG whose bilinear sample, at the mesh's texture coordinates (OBJ's
+    convention, v = 0 at the image's bottom), multiplies ``kd`` and ``ka`` per pixel; texels are
+    linear as stored (value / 255, no sRGB decoding). ``wrap``: ``"repeat"`` outside [0, 1] or
+    ``"clamp"`` to the edge texels. A file that cannot be read is a warning, and the material is
+    drawn with its ``kd`` alone. Textured triangles are drawn in Phong whatever the shading mode.
+    """
 
     def __init__(
         self,
@@ -24,7 +32,15 @@ class Material:
         ke: Colour = 0.0,
         shininess: float = 32.0,
         name: str = "material",
+        texture: Optional[StrPath] = None,
+        wrap: Literal["repeat", "clamp"] = "repeat",
     ) -> None: ...
+    @property
+    def texture(self) -> Optional[Path]:
+        """The texture's file, or None."""
+    @property
+    def wrap(self) -> Optional[Literal["repeat", "clamp"]]:
+        """The texture's wrap mode, or None without a texture."""
     @property
     def ka(self) -> tuple[float, float, float]: ...
     @property
@@ -149,7 +165,8 @@ class Mesh:
     ``colors`` (N, 3), linear RGB, finite and non-negative: per-vertex colours that multiply the
     material's ``kd`` and ``ka`` (not ``ks`` or ``ke``), as Blender and MeshLab use them;
     interpolated per pixel for Phong, lit at the vertices for Gouraud, averaged at the centroid
-    for flat. OBJ files give them as ``v x y z r g b``.
+    for flat. OBJ files give them as ``v x y z r g b``. ``uvs`` (N, 2): texture coordinates for a
+    material's texture (OBJ ``vt``).
     """
 
     def __init__(
@@ -159,6 +176,7 @@ class Mesh:
         normals: Optional[npt.ArrayLike] = None,
         crease_angle: Optional[float] = None,
         colors: Optional[npt.ArrayLike] = None,
+        uvs: Optional[npt.ArrayLike] = None,
     ) -> None: ...
     @staticmethod
     def from_obj(path: StrPath, crease_angle: Optional[float] = None, allow_outside_paths: bool = False) -> Mesh: ...
@@ -184,6 +202,9 @@ class Mesh:
     @property
     def colors(self) -> Optional[npt.NDArray[np.float32]]:
         """The vertex colours (N, 3), or None."""
+    @property
+    def uvs(self) -> Optional[npt.NDArray[np.float32]]:
+        """The texture coordinates (N, 2) (OBJ ``vt``; ``uvs=`` given), or None."""
     @property
     def vertex_normals(self) -> npt.NDArray[np.float32]: ...
     @property
@@ -340,6 +361,9 @@ class Frame:
     @property
     def colors(self) -> Optional[npt.NDArray[np.float32]]:
         """The vertex colours (N, 3), or None."""
+    @property
+    def uvs(self) -> Optional[npt.NDArray[np.float32]]:
+        """The texture coordinates (N, 2) (OBJ ``vt``; ``uvs=`` given), or None."""
     @property
     def error_bounds(self) -> Optional[npt.NDArray[np.float32]]: ...
     @property

@@ -153,6 +153,7 @@ def add_render_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ambient", type=str, default="0.2,0.2,0.2", help="global ambient light R,G,B (default: 0.2,0.2,0.2)")
     p.add_argument("--color", type=str, help="replace the file's materials by one of this diffuse colour (R,G,B or #rrggbb)")
     p.add_argument("--shininess", type=float, help="replace the file's materials by one of this glossiness p")
+    p.add_argument("--texture", type=Path, help="replace the file's materials by one with this PNG or JPEG texture (on the mesh's vt coordinates; kd white unless --color)")
     p.add_argument("--background", type=str, default="0,0,0", help="background colour R,G,B or #rrggbb (default: black)")
     p.add_argument("--material", choices=("file", "glass"), default="file", help="glass: draw the mesh as a transparent material that refracts (default: the file's materials)")
     p.add_argument("--ior", type=str, help="glass's index of refraction: a number, R,G,B (dispersion) or a preset: " + ", ".join(IOR_PRESETS) + " (default: crown)")
@@ -292,9 +293,13 @@ def mesh_job(path: Path, args: argparse.Namespace) -> Job:
     camera = camera_for(mesh, w / h, fov=args.fov, orthographic=args.ortho, eye=eye, look_at=target)
     lights = [parse_light(light) for light in args.light]
     material = glass_material(args)
-    if material is not None and (args.color is not None or args.shininess is not None):
-        raise UsageError("--color and --shininess do not apply to --material glass")
-    if args.color is not None or args.shininess is not None:
+    if material is not None and (args.color is not None or args.shininess is not None or args.texture is not None):
+        raise UsageError("--color, --shininess and --texture do not apply to --material glass")
+    if args.texture is not None:
+        # The texture as it is (kd white), as Blender's base colour shows an image texture.
+        kd = colour(args.color) if args.color else 1.0
+        material = Material(kd=kd, shininess=32.0 if args.shininess is None else args.shininess, texture=args.texture)
+    elif args.color is not None or args.shininess is not None:
         material = Material(kd=colour(args.color) if args.color else 0.8, shininess=32.0 if args.shininess is None else args.shininess)
     ambient, background, env = colour(args.ambient), colour(args.background), environment(args.environment)
 

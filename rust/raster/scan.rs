@@ -11,6 +11,8 @@ use glam::Vec3;
 
 /// Where in `VertexAttributes` the view depth is; world position is 0..3.
 pub const VIEW_DEPTH: usize = 3;
+/// Where the texture coordinates u and v are.
+pub const UV: [usize; 2] = [4, 5];
 
 /// The rows `[y0, y0 + rows)` of the frame buffers, owned by one thread at a time.
 pub struct Band<'a> {

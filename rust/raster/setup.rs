@@ -248,12 +248,12 @@ pub struct Setup {
     pub front: bool,
 }
 
-/// How many attributes get planes of their own: world position x, y, z and
-/// view depth. Interpolating them as `sum b_i p_i` would cancel
+/// How many attributes get planes of their own: world position x, y, z,
+/// view depth, and texture coordinates u, v. Interpolating them as `sum b_i p_i` would cancel
 /// catastrophically in f32 on a triangle much larger than its distance to
 /// the camera (a ground plane reaching to the horizon); their planes, taken
 /// about an origin on screen, do not.
-pub const ATTRIBUTES: usize = 4;
+pub const ATTRIBUTES: usize = 6;
 pub type VertexAttributes = [f64; ATTRIBUTES];
 
 /// A triangle that covers pixel centres, with its vertices ordered: the
@@ -321,6 +321,8 @@ pub struct Needs {
     pub position: bool,
     /// The view depth plane and `q` (the depth output).
     pub view_depth: bool,
+    /// The texture coordinate planes (a textured material).
+    pub uv: bool,
 }
 
 impl Prepared {
@@ -364,7 +366,7 @@ impl Prepared {
             attr: [none; ATTRIBUTES],
             front: self.front,
         };
-        if needs.weights || needs.position || needs.view_depth {
+        if needs.weights || needs.position || needs.view_depth || needs.uv {
             setup.q = plane(inv_w);
         }
         if needs.weights {
@@ -377,6 +379,10 @@ impl Prepared {
         }
         if needs.view_depth {
             setup.attr[3] = attr(3);
+        }
+        if needs.uv {
+            setup.attr[4] = attr(4);
+            setup.attr[5] = attr(5);
         }
         setup
     }
@@ -398,7 +404,7 @@ mod tests {
     fn coverage_counts(tris: &[[WindowVertex; 3]], w: i32, h: i32) -> Vec<u32> {
         let mut count = vec![0u32; (w * h) as usize];
         for t in tris {
-            let Some(s) = prepare(*t, B, w, h, false).map(|p| p.finish(&A, Needs { weights: true, position: true, view_depth: true })) else { continue };
+            let Some(s) = prepare(*t, B, w, h, false).map(|p| p.finish(&A, Needs { weights: true, position: true, view_depth: true, uv: true })) else { continue };
             let mut walk = s.coverage.walk(s.coverage.first_row);
             for y in s.coverage.first_row..=s.coverage.last_row {
                 let (x0, x1) = s.coverage.span(y);
