@@ -4,7 +4,7 @@
 
 use crate::light::Material;
 use crate::lanes::{Lanes, Real, V3};
-use crate::lighting::{shade, Lights, SpecularModel, Viewer};
+use crate::lighting::{shade, shade_point, Lights, SpecularModel, Viewer};
 use crate::raster::scan::{Pixels, Shaded, SpanShader, UV};
 use crate::raster::setup::Setup;
 use glam::Vec3;
@@ -49,7 +49,12 @@ impl ShadeContext<'_> {
     /// its `ka` and `kd` multiplied by `tint` (a vertex colour) where given.
     #[inline]
     pub fn light(&self, m: u32, p: Vec3, n: Vec3, tint: Option<Vec3>) -> Vec3 {
-        shade(&self.materials[m as usize], self.lights, self.model, V3::from(p), V3::from(n), V3::from(self.viewer.at(p)), tint.map(V3::from)).into()
+        let material = &self.materials[m as usize];
+        // The untinted call is `shade_point`'s own (a runtime tint in it measured 2x slower per triangle).
+        match tint {
+            None => shade_point(material, self.lights, self.model, p, n, self.viewer.at(p)),
+            Some(t) => shade(material, self.lights, self.model, V3::from(p), V3::from(n), V3::from(self.viewer.at(p)), Some(V3::from(t))).into(),
+        }
     }
 
     /// `light` at a span step's pixels.
