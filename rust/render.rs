@@ -19,7 +19,7 @@ use crate::raster::scan::{scan_triangle, Band};
 use crate::raster::setup::{prepare, to_window, Needs, Prepared};
 use crate::refraction::Glass;
 use crate::supersample;
-use crate::shade::{self, Corners, FlatShader, GouraudShader, PhongShader, ShadeContext, ShadingMode, Triangle};
+use crate::shade::{self, Corners, FlatShader, GouraudShader, PhongShader, ShadeContext, ShadingMode, TexturedShader, Triangle};
 use crate::transform::{pose, Posed, Transform};
 use crate::transparent::{Layer, NormalShader, Refraction, Resolve, Surface};
 use crate::vertex::{self, Vertices};
@@ -345,18 +345,18 @@ impl Assembly<'_> {
         // Transparent triangles go to the transparent passes, which read Phong's normals.
         let material = &self.ctx.materials[corners.material as usize];
         let transparent = material.glass.is_some();
-        // A texture varies inside a triangle: textured triangles are drawn in Phong, sampled per pixel.
+        // A texture is sampled per pixel in every mode; auto's bounds do not model it (Phong).
         let textured = material.texture.is_some() && self.mesh.uvs.is_some() && !transparent;
         for p in pieces.iter().flatten() {
             let bounds = if transparent || textured { None } else { self.bounds_for(&corners, p) };
-            let mode = if transparent || textured { ShadingMode::Phong } else { self.mode_for(bounds) };
+            let mode = if transparent { ShadingMode::Phong } else { self.mode_for(bounds) };
             if !counted {
                 out.drawn[mode as usize] += 1;
                 out.bounds.extend(bounds.map(|b| (id, b)));
                 counted = true;
             }
             // The passes want the outward normal of back faces too: never flipped.
-            let (a, b, face_normal) = shade::inputs(mode, self.ctx, &corners, p.front || transparent);
+            let (a, b, face_normal) = shade::inputs(mode, self.ctx, &corners, p.front || transparent, textured);
             let needs = Needs {
                 weights: mode != ShadingMode::Flat || self.settings.bary || self.settings.normals,
                 position: mode == ShadingMode::Phong && !transparent,
@@ -405,6 +405,7 @@ impl Isa {
 fn scan_band(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool) {
     let (phong, tinted) = (PhongShader::<false, false>(ctx), PhongShader::<true, false>(ctx));
     let (textured, both) = (PhongShader::<false, true>(ctx), PhongShader::<true, true>(ctx));
+    let (textured_flat, textured_gouraud) = (TexturedShader::<false>(ctx), TexturedShader::<true>(ctx));
     for work in chunks {
         for (k, &t) in work.bins[bi].iter().enumerate() {
             if k % CANCEL_EVERY == 0 && cancel.load(Ordering::Relaxed) {
@@ -415,6 +416,8 @@ fn scan_band(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContex
                 continue;
             }
             match tri.mode {
+                ShadingMode::Flat if tri.textured => scan_triangle(tri, &textured_flat, band),
+                ShadingMode::Gouraud if tri.textured => scan_triangle(tri, &textured_gouraud, band),
                 ShadingMode::Flat => scan_triangle(tri, &FlatShader, band),
                 ShadingMode::Gouraud => scan_triangle(tri, &GouraudShader, band),
                 ShadingMode::Phong | ShadingMode::Auto => match (tri.tinted, tri.textured) {

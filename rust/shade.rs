@@ -70,9 +70,10 @@ pub struct Triangle {
     pub setup: Setup,
     /// Flat: [clamped colour, _, _]; Gouraud: clamped vertex colours;
     /// Phong: the mesh's vertex colours where `tinted` (positions come from
-    /// the setup's attribute planes).
+    /// the setup's attribute planes); textured flat and Gouraud: `split`'s `e`.
     pub a: [Vec3; 3],
     /// Flat: [linear colour, _, _]; Gouraud: linear vertex colours;
+    /// textured flat and Gouraud: `split`'s `a`;
     /// Phong: unit vertex normals, flipped where a back face is lit two-sided.
     pub b: [Vec3; 3],
     /// The face normal (flipped likewise): Phong's fallback.
@@ -84,7 +85,7 @@ pub struct Triangle {
     pub transparent: bool,
     /// Phong: its mesh has vertex colours, interpolated per pixel from `a`.
     pub tinted: bool,
-    /// Phong: its material has a texture, sampled per pixel at the UV planes.
+    /// Its material has a texture, sampled per pixel at the UV planes.
     pub textured: bool,
     /// Its index in the scene (meshes' triangles numbered in order), for the id buffer.
     pub id: u32,
@@ -120,14 +121,35 @@ fn clamp01(c: Vec3) -> Vec3 {
     c.clamp(Vec3::ZERO, Vec3::ONE)
 }
 
+/// A textured triangle's lighting at a point, split as `e + s a` for the
+/// texture sample `s` (the colour is linear in the tint): `e` untinted
+/// (emission, specular), `a` the ambient and diffuse part under `tint`.
+fn split(ctx: &ShadeContext, m: u32, p: Vec3, n: Vec3, tint: Vec3) -> (Vec3, Vec3) {
+    let e = ctx.light(m, p, n, Some(Vec3::ZERO));
+    (e, ctx.light(m, p, n, Some(tint)) - e)
+}
+
 /// The shading inputs (a, b, face normal) of a triangle for `mode` (a
 /// concrete one: Auto has chosen before), lit from the front or, where
-/// two-sided lighting applies to a back face, from behind.
-pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool) -> ([Vec3; 3], [Vec3; 3], Vec3) {
+/// two-sided lighting applies to a back face, from behind. `textured`: for
+/// flat and Gouraud, `a` and `b` are `split`'s `e` and `a` (at the centroid
+/// in `[0]`, or per corner), for the texture sample per pixel.
+pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool, textured: bool) -> ([Vec3; 3], [Vec3; 3], Vec3) {
     let flip = if front || !ctx.two_sided { 1.0 } else { -1.0 };
     let face = t.face_normal * flip;
     let normal = |k: usize| if t.normals[k] == Vec3::ZERO { face } else { t.normals[k] * flip };
     match mode {
+        ShadingMode::Flat if textured => {
+            let centroid = (t.positions[0] + t.positions[1] + t.positions[2]) / 3.0;
+            let tint = t.tints.map_or(Vec3::ONE, |c| (c[0] + c[1] + c[2]) / 3.0);
+            let (e, a) = split(ctx, t.material, centroid, face, tint);
+            ([e; 3], [a; 3], face)
+        }
+        ShadingMode::Gouraud if textured => {
+            let corner = |k: usize| split(ctx, t.material, t.positions[k], normal(k), t.tints.map_or(Vec3::ONE, |c| c[k]));
+            let c = [corner(0), corner(1), corner(2)];
+            ([c[0].0, c[1].0, c[2].0], [c[0].1, c[1].1, c[2].1], face)
+        }
         ShadingMode::Flat => {
             let centroid = (t.positions[0] + t.positions[1] + t.positions[2]) / 3.0;
             let tint = t.tints.map(|c| (c[0] + c[1] + c[2]) / 3.0);
@@ -149,6 +171,32 @@ pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool) -
 
 pub struct FlatShader;
 pub struct GouraudShader;
+/// The material's texture at the pixels' texture coordinates (white where
+/// the material has none: never, for a triangle drawn textured).
+#[inline(always)]
+fn texel(ctx: &ShadeContext, t: &Triangle, px: &Pixels) -> V3<Lanes> {
+    match &ctx.materials[t.material as usize].texture {
+        Some(texture) => texture.sample(px.attribute(UV[0]), px.attribute(UV[1])),
+        None => V3::splat(Vec3::ONE),
+    }
+}
+
+/// Flat and Gouraud on a textured triangle: `e + s a` (`split`), the sample
+/// `s` per pixel, `e` and `a` the centroid's (flat) or interpolated from the
+/// corners' (Gouraud); clamped per pixel (a vertex colour cannot be clamped
+/// before the texture multiplies it).
+pub struct TexturedShader<'a, const GOURAUD: bool>(pub &'a ShadeContext<'a>);
+
+impl<const GOURAUD: bool> SpanShader<Triangle> for TexturedShader<'_, GOURAUD> {
+    const WEIGHTS: bool = true;
+    #[inline(always)]
+    fn shade(&self, t: &Triangle, px: &Pixels) -> (V3<Lanes>, V3<Lanes>) {
+        let (e, a) = if GOURAUD { (mix(&t.a, &px.b), mix(&t.b, &px.b)) } else { (V3::splat(t.a[0]), V3::splat(t.b[0])) };
+        let c = e + texel(self.0, t, px) * a;
+        (c, c.clamp01())
+    }
+}
+
 /// Phong; `TINTED`: with the vertex colours of `Triangle::a` interpolated
 /// per pixel; `TEXTURED`: times the material's texture at the pixel's
 /// texture coordinates (shaders of their own, so the plain loop has no trace of them).
@@ -197,10 +245,8 @@ impl<const TINTED: bool, const TEXTURED: bool> SpanShader<Triangle> for PhongSha
         let p = V3 { x: px.attribute(0), y: px.attribute(1), z: px.attribute(2) };
         let mut tint = TINTED.then(|| mix(&t.a, &px.b));
         if TEXTURED {
-            if let Some(texture) = &self.0.materials[t.material as usize].texture {
-                let texel = texture.sample(px.attribute(UV[0]), px.attribute(UV[1]));
-                tint = Some(tint.map_or(texel, |c| c * texel));
-            }
+            let s = texel(self.0, t, px);
+            tint = Some(tint.map_or(s, |c| c * s));
         }
         let c = self.0.light_points(t.material, p, pixel_normal(t, &px.b), tint);
         (c, c.clamp01())

@@ -69,7 +69,7 @@ def test_the_texture_shows_as_stored_v_0_at_the_bottom(tmp_path):
     image[:32, :32] = (255, 0, 0)  # the top-left quarter red: v = 1 is the image's top row
     mat = textured(write_image(tmp_path / "t.png", image))
     assert mat.texture == tmp_path / "t.png" and mat.wrap == "repeat"
-    for shading in ("phong", "flat", "gouraud"):  # textured triangles are drawn in Phong in every mode
+    for shading in ("phong", "flat", "gouraud"):  # the texture is sampled per pixel in every mode
         frame = lit(quad(), mat).render(ORTHO, 64, 64, shading=shading, linear=True)
         assert np.abs(frame.linear - image / 255.0).max() < TOL, shading
     assert (frame.rgb[:32, :32] == (255, 0, 0)).all()
@@ -119,6 +119,27 @@ def test_perspective_correct_on_a_tilted_plane(tmp_path):
     assert check.sum() > 1000
     expected = ((tx // texels + ty // texels) % 2 == 0).astype(float)
     assert np.abs(frame.linear[..., 0] - expected)[check].max() < 1e-3
+
+
+def test_flat_and_gouraud_light_as_usual_and_sample_per_pixel(tmp_path):
+    """Under a directional light, with vertex normals that lean apart: flat
+    lights the face normal once, so linear / texture is the same constant on
+    every pixel (ka La + kd Ld N.L, specular 0 here); Gouraud and Phong
+    interpolate, so the ratio varies; each mode's texture detail is the same."""
+    rng = np.random.default_rng(5)
+    image = rng.integers(60, 256, (64, 64, 3))
+    path = write_image(tmp_path / "noise.png", image)
+    q = quad()
+    normals = np.array([[-0.5, -0.5, 1], [0.5, -0.5, 1], [0.5, 0.5, 1], [-0.5, 0.5, 1]])
+    mesh = raster.Mesh(q.positions, q.indices, normals=normals, uvs=q.uvs)
+    scene = raster.Scene(lights=[raster.DirectionalLight((0.3, -0.2, -1.0), ambient=0.0)], ambient=0.1)
+    scene.add(mesh, raster.Material(kd=0.8, ka=0.5, ks=0.0, texture=path))
+    texture = image / 255.0
+    ratio = {s: scene.render(ORTHO, 64, 64, shading=s, linear=True).linear / texture for s in ("flat", "gouraud", "phong")}
+    l = -np.array([0.3, -0.2, -1.0]) / np.linalg.norm([0.3, -0.2, -1.0])
+    assert np.abs(ratio["flat"] - (0.5 * 0.1 + 0.8 * l[2])).max() < TOL * 10
+    for s in ("gouraud", "phong"):
+        assert np.ptp(ratio[s]) > 0.1, s
 
 
 def test_texture_times_kd_ka_and_vertex_colours(tmp_path):

@@ -21,7 +21,7 @@ class Material:
     convention, v = 0 at the image's bottom), multiplies ``kd`` and ``ka`` per pixel; texels are
     linear as stored (value / 255, no sRGB decoding). ``wrap``: ``"repeat"`` outside [0, 1] or
     ``"clamp"`` to the edge texels. A file that cannot be read is a warning, and the material is
-    drawn with its ``kd`` alone. Textured triangles are drawn in Phong whatever the shading mode.
+    drawn with its ``kd`` alone. The texture is sampled per pixel in every shading mode.
     """
 
     def __init__(
