@@ -18,7 +18,8 @@ use crate::normals::face_normal;
 use crate::raster::scan::{scan_triangle, Band};
 use crate::raster::setup::{prepare, to_window, Needs, Prepared};
 use crate::refraction::Glass;
-use crate::shade::{self, Corners, FlatShader, GouraudShader, PhongShader, ShadeContext, ShadingMode, Triangle};
+use crate::supersample;
+use crate::shade::{self, Corners, FlatShader, GouraudShader, PhongShader, ShadeContext, ShadingMode, TexturedShader, Triangle};
 use crate::transform::{pose, Posed, Transform};
 use crate::transparent::{Layer, NormalShader, Refraction, Resolve, Surface};
 use crate::vertex::{self, Vertices};
@@ -95,6 +96,8 @@ pub struct RenderSettings {
     pub refraction: Refraction,
     /// The span loop's instruction set; None: `Isa::detect()`.
     pub isa: Option<Isa>,
+    /// Sub-samples a pixel for anti-aliasing: 1, 4, 9 or 16 (supersample.rs).
+    pub samples: u32,
 }
 
 impl Default for RenderSettings {
@@ -121,6 +124,7 @@ impl Default for RenderSettings {
             error_bounds: false,
             refraction: Refraction::Double,
             isa: None,
+            samples: 1,
         }
     }
 }
@@ -170,7 +174,24 @@ pub(crate) fn thread_pool(threads: Option<usize>) -> Result<Arc<rayon::ThreadPoo
 pub fn render(scene: &Scene, camera: &Camera, settings: &RenderSettings, cancel: &AtomicBool) -> Result<Frame> {
     check_size(settings.width, settings.height)?;
     check_tolerance(settings.tolerance)?;
-    thread_pool(settings.threads)?.install(|| render_in_pool(scene, camera, settings, cancel))
+    let n = supersample::factor(settings)?;
+    let pool = thread_pool(settings.threads)?;
+    if n == 1 {
+        return pool.install(|| render_in_pool(scene, camera, settings, cancel, outputs::finish));
+    }
+    // Drawn n times larger, finished there but for the encodings, then reduced.
+    let big = RenderSettings { width: settings.width * n, height: settings.height * n, ..settings.clone() };
+    let (width, height) = (settings.width as usize, settings.height as usize);
+    pool.install(|| {
+        render_in_pool(scene, camera, &big, cancel, |frame, big, zbuf, bary, colour, instances| {
+            outputs::finish(frame, &RenderSettings { srgb: false, rgb16: false, alpha: false, ..big.clone() }, zbuf, bary, None, instances);
+            let colour = colour.expect("a supersampled render keeps its colour");
+            let (small, colour) = supersample::reduce(frame, zbuf, colour, n as usize, width, height, settings.alpha);
+            *frame = small;
+            // The encodings of the reduced colour; everything else is done.
+            outputs::finish(frame, &RenderSettings { alpha: false, bary: false, normals: false, ids: true, ..settings.clone() }, &[], None, Some(&colour), &[]);
+        })
+    })
 }
 
 /// One setup job's output: its triangles, and per band the indices of those that touch it.
@@ -281,6 +302,7 @@ impl Assembly<'_> {
             normals: [posed.normals[i0], posed.normals[i1], posed.normals[i2]],
             face_normal: face,
             material,
+            tints: mesh.colours.as_ref().map(|c| [c[i0], c[i1], c[i2]]),
             colours: [colour(i0), colour(i1), colour(i2)],
         })
     }
@@ -312,17 +334,21 @@ impl Assembly<'_> {
     fn emit(&self, f: usize, idx: &[usize; 3], pieces: &[Option<Prepared>], out: &mut ChunkWork) {
         let Some(corners) = self.corners(f, idx) else { return };
         let positions = corners.positions;
+        let uv = |k: usize| self.mesh.uvs.as_ref().map_or([0.0; 2], |t| t[idx[k]].map(f64::from));
         let attr = |k: usize| {
             let p = positions[k];
-            [p.x as f64, p.y as f64, p.z as f64, self.verts.view_depth[idx[k]]]
+            [p.x as f64, p.y as f64, p.z as f64, self.verts.view_depth[idx[k]], uv(k)[0], uv(k)[1]]
         };
         let attrs = [attr(0), attr(1), attr(2)];
         let mut counted = false;
         let id = self.first_id + f as u32;
         // Transparent triangles go to the transparent passes, which read Phong's normals.
-        let transparent = self.ctx.materials[corners.material as usize].glass.is_some();
+        let material = &self.ctx.materials[corners.material as usize];
+        let transparent = material.glass.is_some();
+        // A texture is sampled per pixel in every mode; auto's bounds do not model it (Phong).
+        let textured = material.texture.is_some() && self.mesh.uvs.is_some() && !transparent;
         for p in pieces.iter().flatten() {
-            let bounds = if transparent { None } else { self.bounds_for(&corners, p) };
+            let bounds = if transparent || textured { None } else { self.bounds_for(&corners, p) };
             let mode = if transparent { ShadingMode::Phong } else { self.mode_for(bounds) };
             if !counted {
                 out.drawn[mode as usize] += 1;
@@ -330,13 +356,15 @@ impl Assembly<'_> {
                 counted = true;
             }
             // The passes want the outward normal of back faces too: never flipped.
-            let (a, b, face_normal) = shade::inputs(mode, self.ctx, &corners, p.front || transparent);
+            let (a, b, face_normal) = shade::inputs(mode, self.ctx, &corners, p.front || transparent, textured);
             let needs = Needs {
                 weights: mode != ShadingMode::Flat || self.settings.bary || self.settings.normals,
                 position: mode == ShadingMode::Phong && !transparent,
                 view_depth: self.settings.depth || transparent,
+                uv: textured,
             };
-            out.push(Triangle { setup: p.finish(&attrs, needs), a, b, face_normal, material: corners.material, mode, transparent, id });
+            let tinted = corners.tints.is_some();
+            out.push(Triangle { setup: p.finish(&attrs, needs), a, b, face_normal, material: corners.material, mode, transparent, tinted, textured, id });
         }
     }
 }
@@ -389,13 +417,22 @@ fn in_band<'c>(bi: usize, chunks: &'c [ChunkWork], cancel: &'c AtomicBool) -> im
 /// chosen once per triangle, never per pixel.
 #[inline(always)]
 fn scan_band(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool) {
-    let phong = PhongShader(ctx);
+    let (phong, tinted) = (PhongShader::<false, false>(ctx), PhongShader::<true, false>(ctx));
+    let (textured, both) = (PhongShader::<false, true>(ctx), PhongShader::<true, true>(ctx));
+    let (textured_flat, textured_gouraud) = (TexturedShader::<false>(ctx), TexturedShader::<true>(ctx));
     for tri in in_band(bi, chunks, cancel) {
         match tri.mode {
             _ if tri.transparent => {}
+            ShadingMode::Flat if tri.textured => scan_triangle(tri, &textured_flat, band),
+            ShadingMode::Gouraud if tri.textured => scan_triangle(tri, &textured_gouraud, band),
             ShadingMode::Flat => scan_triangle(tri, &FlatShader, band),
             ShadingMode::Gouraud => scan_triangle(tri, &GouraudShader, band),
-            ShadingMode::Phong | ShadingMode::Auto => scan_triangle(tri, &phong, band),
+            ShadingMode::Phong | ShadingMode::Auto => match (tri.tinted, tri.textured) {
+                (false, false) => scan_triangle(tri, &phong, band),
+                (true, false) => scan_triangle(tri, &tinted, band),
+                (false, true) => scan_triangle(tri, &textured, band),
+                (true, true) => scan_triangle(tri, &both, band),
+            },
         }
     }
 }
@@ -438,7 +475,9 @@ fn item_materials<'a>(item: &'a SceneItem, default: &'a [Material]) -> &'a [Mate
     }
 }
 
-fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, cancel: &AtomicBool) -> Result<Frame> {
+/// Draw the frame and hand it to `finish`: `outputs::finish`, or for
+/// supersampling that and the reduction (the arguments are `outputs::finish`'s).
+fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, cancel: &AtomicBool, finish: impl FnOnce(&mut Frame, &RenderSettings, &[f32], Option<Vec<f32>>, Option<&[f32]>, &[outputs::Instance])) -> Result<Frame> {
     let (width, height) = (settings.width as usize, settings.height as usize);
     let default_material = [Material::default()];
     // The scene's materials, items' tables one after another, by their glass.
@@ -455,10 +494,10 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
     let mut linear = settings.linear.then(|| vec![0f32; 3 * pixels]);
     let mut depth = settings.depth.then(|| vec![0f32; pixels]);
     // The barycentrics of mirrored instances and the normal map are finished from the ids (outputs.rs).
-    let finish = settings.bary || settings.normals;
-    let mut ids = (settings.ids || finish).then(|| vec![0i64; pixels]);
-    let mut bary = finish.then(|| vec![0f32; 3 * pixels]);
-    let mut colour = (settings.srgb || settings.rgb16).then(|| vec![0f32; 3 * pixels]);
+    let from_ids = settings.bary || settings.normals;
+    let mut ids = (settings.ids || from_ids).then(|| vec![0i64; pixels]);
+    let mut bary = from_ids.then(|| vec![0f32; 3 * pixels]);
+    let mut colour = (settings.srgb || settings.rgb16 || settings.samples > 1).then(|| vec![0f32; 3 * pixels]);
     // Per instance: its first triangle id, and where the normal map needs it, its posed vertices.
     let mut instances: Vec<outputs::Instance> = Vec::with_capacity(scene.items.len());
     let mut report = Vec::with_capacity(scene.items.len());
@@ -524,7 +563,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             // Gouraud lights every vertex once; auto lights only the corners of
             // the triangles it draws in Gouraud (usually far fewer), at setup.
             if settings.shading == ShadingMode::Gouraud {
-                vertex::light_vertices(&mut verts, &posed.positions, &posed.normals, &mesh.indices, &ctx, |f| material_index(mesh, overridden, f));
+                vertex::light_vertices(&mut verts, &posed.positions, &posed.normals, mesh.colours.as_deref(), &mesh.indices, &ctx, |f| material_index(mesh, overridden, f));
             }
             let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: settings.shading, planes, settings, overridden, first_id };
             let n = mesh.indices.len();
@@ -569,9 +608,9 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
     if cancel.load(Ordering::Relaxed) {
         return Err(Error::Cancelled);
     }
-    if let (Some([back, front]), Some(colour), Some(view_depth)) = (&layers, linear.as_mut(), depth.as_ref()) {
+    if let (Some([back, front]), Some(lin), Some(view_depth)) = (&layers, linear.as_mut(), depth.as_ref()) {
         let background = Environment::Solid(scene.background);
-        let opaque_colour = colour.clone();
+        let opaque_colour = lin.clone();
         let resolve = Resolve {
             camera,
             environment: scene.environment.as_ref().unwrap_or(&background),
@@ -583,7 +622,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             opaque_z: &zbuf,
             opaque_depth: view_depth,
         };
-        resolve.draw(width, height, &mut rgb, colour);
+        resolve.draw(width, height, &mut rgb, lin, colour.as_deref_mut());
     }
     if !want_linear {
         linear = None;
@@ -592,7 +631,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         depth = None;
     }
     let mut frame = Frame { width: settings.width, height: settings.height, rgb, linear, depth, ids, report, error_bounds, ..Default::default() };
-    outputs::finish(&mut frame, settings, &zbuf, bary, colour.as_deref(), &instances);
+    finish(&mut frame, settings, &zbuf, bary, colour.as_deref(), &instances);
     Ok(frame)
 }
 

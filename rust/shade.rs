@@ -5,7 +5,7 @@
 use crate::light::Material;
 use crate::lanes::{Lanes, Real, V3};
 use crate::lighting::{shade, shade_point, Lights, SpecularModel, Viewer};
-use crate::raster::scan::{Pixels, Shaded, SpanShader};
+use crate::raster::scan::{Pixels, Shaded, SpanShader, UV};
 use crate::raster::setup::Setup;
 use glam::Vec3;
 
@@ -45,16 +45,22 @@ pub struct ShadeContext<'a> {
 }
 
 impl ShadeContext<'_> {
-    /// The unclamped colour of material `m` at `p` with unit normal `n`.
+    /// The unclamped colour of material `m` at `p` with unit normal `n`,
+    /// its `ka` and `kd` multiplied by `tint` (a vertex colour) where given.
     #[inline]
-    pub fn light(&self, m: u32, p: Vec3, n: Vec3) -> Vec3 {
-        shade_point(&self.materials[m as usize], self.lights, self.model, p, n, self.viewer.at(p))
+    pub fn light(&self, m: u32, p: Vec3, n: Vec3, tint: Option<Vec3>) -> Vec3 {
+        let material = &self.materials[m as usize];
+        // The untinted call is `shade_point`'s own (a runtime tint in it measured 2x slower per triangle).
+        match tint {
+            None => shade_point(material, self.lights, self.model, p, n, self.viewer.at(p)),
+            Some(t) => shade(material, self.lights, self.model, V3::from(p), V3::from(n), V3::from(self.viewer.at(p)), Some(V3::from(t))).into(),
+        }
     }
 
     /// `light` at a span step's pixels.
     #[inline(always)]
-    pub fn light_points(&self, m: u32, p: V3<Lanes>, n: V3<Lanes>) -> V3<Lanes> {
-        shade(&self.materials[m as usize], self.lights, self.model, p, n, self.viewer.at_points(p))
+    pub fn light_points(&self, m: u32, p: V3<Lanes>, n: V3<Lanes>, tint: Option<V3<Lanes>>) -> V3<Lanes> {
+        shade(&self.materials[m as usize], self.lights, self.model, p, n, self.viewer.at_points(p), tint)
     }
 }
 
@@ -63,9 +69,11 @@ impl ShadeContext<'_> {
 pub struct Triangle {
     pub setup: Setup,
     /// Flat: [clamped colour, _, _]; Gouraud: clamped vertex colours;
-    /// Phong: unused (positions come from the setup's attribute planes).
+    /// Phong: the mesh's vertex colours where `tinted` (positions come from
+    /// the setup's attribute planes); textured flat and Gouraud: `split`'s `e`.
     pub a: [Vec3; 3],
     /// Flat: [linear colour, _, _]; Gouraud: linear vertex colours;
+    /// textured flat and Gouraud: `split`'s `a`;
     /// Phong: unit vertex normals, flipped where a back face is lit two-sided.
     pub b: [Vec3; 3],
     /// The face normal (flipped likewise): Phong's fallback.
@@ -75,6 +83,10 @@ pub struct Triangle {
     pub mode: ShadingMode,
     /// Its material is transparent: drawn by the transparent passes, not the opaque one.
     pub transparent: bool,
+    /// Phong: its mesh has vertex colours, interpolated per pixel from `a`.
+    pub tinted: bool,
+    /// Its material has a texture, sampled per pixel at the UV planes.
+    pub textured: bool,
     /// Its index in the scene (meshes' triangles numbered in order), for the id buffer.
     pub id: u32,
 }
@@ -97,6 +109,8 @@ pub struct Corners {
     pub normals: [Vec3; 3],
     pub face_normal: Vec3,
     pub material: u32,
+    /// The mesh's vertex colours at the corners, where it has them.
+    pub tints: Option<[Vec3; 3]>,
     /// Gouraud: the vertex colours computed in the vertex stage (front and back),
     /// None for a corner that must be lit here (its normal falls back, or the
     /// vertex was lit with another material).
@@ -107,35 +121,86 @@ fn clamp01(c: Vec3) -> Vec3 {
     c.clamp(Vec3::ZERO, Vec3::ONE)
 }
 
+/// A textured triangle's lighting at a point, split as `e + s a` for the
+/// texture sample `s` (the colour is linear in the tint): `e` untinted
+/// (emission, specular), `a` the ambient and diffuse part under `tint`.
+fn split(ctx: &ShadeContext, m: u32, p: Vec3, n: Vec3, tint: Vec3) -> (Vec3, Vec3) {
+    let e = ctx.light(m, p, n, Some(Vec3::ZERO));
+    (e, ctx.light(m, p, n, Some(tint)) - e)
+}
+
 /// The shading inputs (a, b, face normal) of a triangle for `mode` (a
 /// concrete one: Auto has chosen before), lit from the front or, where
-/// two-sided lighting applies to a back face, from behind.
-pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool) -> ([Vec3; 3], [Vec3; 3], Vec3) {
+/// two-sided lighting applies to a back face, from behind. `textured`: for
+/// flat and Gouraud, `a` and `b` are `split`'s `e` and `a` (at the centroid
+/// in `[0]`, or per corner), for the texture sample per pixel.
+pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool, textured: bool) -> ([Vec3; 3], [Vec3; 3], Vec3) {
     let flip = if front || !ctx.two_sided { 1.0 } else { -1.0 };
     let face = t.face_normal * flip;
     let normal = |k: usize| if t.normals[k] == Vec3::ZERO { face } else { t.normals[k] * flip };
     match mode {
+        ShadingMode::Flat if textured => {
+            let centroid = (t.positions[0] + t.positions[1] + t.positions[2]) / 3.0;
+            let tint = t.tints.map_or(Vec3::ONE, |c| (c[0] + c[1] + c[2]) / 3.0);
+            let (e, a) = split(ctx, t.material, centroid, face, tint);
+            ([e; 3], [a; 3], face)
+        }
+        ShadingMode::Gouraud if textured => {
+            let corner = |k: usize| split(ctx, t.material, t.positions[k], normal(k), t.tints.map_or(Vec3::ONE, |c| c[k]));
+            let c = [corner(0), corner(1), corner(2)];
+            ([c[0].0, c[1].0, c[2].0], [c[0].1, c[1].1, c[2].1], face)
+        }
         ShadingMode::Flat => {
             let centroid = (t.positions[0] + t.positions[1] + t.positions[2]) / 3.0;
-            let c = ctx.light(t.material, centroid, face);
+            let tint = t.tints.map(|c| (c[0] + c[1] + c[2]) / 3.0);
+            let c = ctx.light(t.material, centroid, face, tint);
             ([clamp01(c); 3], [c; 3], face)
         }
         ShadingMode::Gouraud => {
             let colour = |k: usize| match t.colours[k] {
                 Some((f, b)) => if flip > 0.0 { f } else { b },
-                None => ctx.light(t.material, t.positions[k], normal(k)),
+                None => ctx.light(t.material, t.positions[k], normal(k), t.tints.map(|c| c[k])),
             };
             let c = [colour(0), colour(1), colour(2)];
             // SPEC.md: each vertex colour is clamped before interpolating, as GL does.
             ([clamp01(c[0]), clamp01(c[1]), clamp01(c[2])], c, face)
         }
-        ShadingMode::Phong | ShadingMode::Auto => ([Vec3::ZERO; 3], [normal(0), normal(1), normal(2)], face),
+        ShadingMode::Phong | ShadingMode::Auto => (t.tints.unwrap_or([Vec3::ZERO; 3]), [normal(0), normal(1), normal(2)], face),
     }
 }
 
 pub struct FlatShader;
 pub struct GouraudShader;
-pub struct PhongShader<'a>(pub &'a ShadeContext<'a>);
+/// The material's texture at the pixels' texture coordinates (white where
+/// the material has none: never, for a triangle drawn textured).
+#[inline(always)]
+fn texel(ctx: &ShadeContext, t: &Triangle, px: &Pixels) -> V3<Lanes> {
+    match &ctx.materials[t.material as usize].texture {
+        Some(texture) => texture.sample(px.attribute(UV[0]), px.attribute(UV[1])),
+        None => V3::splat(Vec3::ONE),
+    }
+}
+
+/// Flat and Gouraud on a textured triangle: `e + s a` (`split`), the sample
+/// `s` per pixel, `e` and `a` the centroid's (flat) or interpolated from the
+/// corners' (Gouraud); clamped per pixel (a vertex colour cannot be clamped
+/// before the texture multiplies it).
+pub struct TexturedShader<'a, const GOURAUD: bool>(pub &'a ShadeContext<'a>);
+
+impl<const GOURAUD: bool> SpanShader<Triangle> for TexturedShader<'_, GOURAUD> {
+    const WEIGHTS: bool = true;
+    #[inline(always)]
+    fn shade(&self, t: &Triangle, px: &Pixels) -> (V3<Lanes>, V3<Lanes>) {
+        let (e, a) = if GOURAUD { (mix(&t.a, &px.b), mix(&t.b, &px.b)) } else { (V3::splat(t.a[0]), V3::splat(t.b[0])) };
+        let c = e + texel(self.0, t, px) * a;
+        (c, c.clamp01())
+    }
+}
+
+/// Phong; `TINTED`: with the vertex colours of `Triangle::a` interpolated
+/// per pixel; `TEXTURED`: times the material's texture at the pixel's
+/// texture coordinates (shaders of their own, so the plain loop has no trace of them).
+pub struct PhongShader<'a, const TINTED: bool, const TEXTURED: bool>(pub &'a ShadeContext<'a>);
 
 impl SpanShader<Triangle> for FlatShader {
     const WEIGHTS: bool = false;
@@ -174,12 +239,17 @@ pub fn pixel_normal(t: &Triangle, b: &[Lanes; 3]) -> V3<Lanes> {
     V3::select(usable, n.div(len2.sqrt()), V3::splat(t.face_normal))
 }
 
-impl SpanShader<Triangle> for PhongShader<'_> {
+impl<const TINTED: bool, const TEXTURED: bool> SpanShader<Triangle> for PhongShader<'_, TINTED, TEXTURED> {
     const WEIGHTS: bool = true;
     #[inline(always)]
     fn shade(&self, t: &Triangle, px: &Pixels) -> (V3<Lanes>, V3<Lanes>) {
         let p = V3 { x: px.attribute(0), y: px.attribute(1), z: px.attribute(2) };
-        let c = self.0.light_points(t.material, p, pixel_normal(t, &px.b));
+        let mut tint = TINTED.then(|| mix(&t.a, &px.b));
+        if TEXTURED {
+            let s = texel(self.0, t, px);
+            tint = Some(tint.map_or(s, |c| c * s));
+        }
+        let c = self.0.light_points(t.material, p, pixel_normal(t, &px.b), tint);
         (c, c.clamp01())
     }
 }
