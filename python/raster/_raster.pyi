@@ -359,12 +359,6 @@ class Frame:
     @property
     def normals(self) -> Optional[npt.NDArray[np.float32]]: ...
     @property
-    def colors(self) -> Optional[npt.NDArray[np.float32]]:
-        """The vertex colours (N, 3), or None."""
-    @property
-    def uvs(self) -> Optional[npt.NDArray[np.float32]]:
-        """The texture coordinates (N, 2) (OBJ ``vt``; ``uvs=`` given), or None."""
-    @property
     def error_bounds(self) -> Optional[npt.NDArray[np.float32]]: ...
     @property
     def report(self) -> list[dict[str, Any]]: ...
