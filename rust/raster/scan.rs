@@ -134,6 +134,15 @@ fn load(buf: &[f32], n: usize, fill: f32) -> Lanes {
     }
 }
 
+/// A step's linear colour, its quantised bytes and the clamped colour. A
+/// function, not a closure, so that it is inlined into the span loop (and
+/// compiled for its instruction set) however many shaders share that loop.
+#[inline(always)]
+fn shade_step<T, S: SpanShader<T>>(tri: &T, shader: &S, px: &Pixels) -> (V3<Lanes>, [[u8; LANES]; 3], V3<Lanes>) {
+    let (linear, clamped) = shader.shade(tri, px);
+    (linear, [quantise_lanes(clamped.x), quantise_lanes(clamped.y), quantise_lanes(clamped.z)], clamped)
+}
+
 /// Rasterise one triangle into the band, `LANES` pixels of a span at a time:
 /// depth first (the test before any shading), then the shader on the steps
 /// where some pixel passed.
@@ -150,11 +159,7 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
     // Outputs beyond colour and depth test, decided once a triangle.
     let extras = band.linear.is_some() || band.depth.is_some() || band.ids.is_some() || band.bary.is_some() || band.colour.is_some();
     let zero = Lanes::splat(0.0);
-    let shade = |px: &Pixels| {
-        let (linear, clamped) = shader.shade(tri, px);
-        (linear, [quantise_lanes(clamped.x), quantise_lanes(clamped.y), quantise_lanes(clamped.z)], clamped)
-    };
-    let uniform = S::UNIFORM.then(|| shade(&Pixels { setup: s, fx: zero, fy: 0.0, inv_q: zero, b: [zero; 3] }));
+    let uniform = if S::UNIFORM { Some(shade_step(tri, shader, &Pixels { setup: s, fx: zero, fy: 0.0, inv_q: zero, b: [zero; 3] })) } else { None };
     let mut walk = s.coverage.walk(first as i32);
     for y in first..=last {
         let (x0, x1) = walk.next_span();
@@ -181,7 +186,10 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
                 (zero, [zero; 3])
             };
             let px = Pixels { setup: s, fx, fy, inv_q, b };
-            let (linear, [r, g, bl], clamped) = uniform.unwrap_or_else(|| shade(&px));
+            let (linear, [r, g, bl], clamped) = match uniform {
+                Some(u) => u,
+                None => shade_step(tri, shader, &px),
+            };
             for k in (0..n).filter(|&k| pass.get(k)) {
                 let i = i + k;
                 band.zbuf[i] = z.0[k];
