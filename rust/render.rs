@@ -734,6 +734,30 @@ mod tests {
         assert_eq!(one.depth.unwrap().iter().map(|d| d.to_bits()).collect::<Vec<_>>(), three.depth.unwrap().iter().map(|d| d.to_bits()).collect::<Vec<_>>());
     }
 
+    #[test]
+    fn every_instruction_set_draws_the_same_bits() {
+        // Tolerance 0: the lanes fuse nothing, so the SSE2 and AVX2 builds of
+        // the span loop round identically, in every mode (tests/test_simd.py
+        // checks the same through RASTER_SIMD from Python).
+        let mesh = crate::shapes::torus(1.0, 0.4, 40, 20).unwrap();
+        let mut scene = scene_of(mesh);
+        scene.items[0].material = Some(Material::new("m", Vec3::splat(0.2), Vec3::new(0.7, 0.5, 0.3), Vec3::splat(0.6), Vec3::ZERO, 57.0).unwrap());
+        let colours = LightColours { ambient: Vec3::ZERO, diffuse: Vec3::ONE, specular: Vec3::ONE };
+        scene.lights.push(Light::point(Vec3::new(2.0, 3.0, 4.0), crate::light::Attenuation::NONE, None, colours).unwrap());
+        let cam = camera(DVec3::new(0.5, 2.0, 3.0), DVec3::ZERO, 45.0, 0.1);
+        for shading in [ShadingMode::Flat, ShadingMode::Gouraud, ShadingMode::Phong, ShadingMode::Auto] {
+            let frame = |isa| {
+                let s = RenderSettings { width: 90, height: 70, shading, linear: true, depth: true, isa: Some(isa), ..Default::default() };
+                render(&scene, &cam, &s, &AtomicBool::new(false)).unwrap()
+            };
+            let (base, detected) = (frame(Isa::Baseline), frame(Isa::detect()));
+            assert_eq!(base.rgb, detected.rgb, "{shading:?}");
+            let bits = |v: &Option<Vec<f32>>| v.as_ref().unwrap().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&base.linear), bits(&detected.linear), "{shading:?}");
+            assert_eq!(bits(&base.depth), bits(&detected.depth), "{shading:?}");
+        }
+    }
+
     /// How many set-up triangles cover each pixel centre, through the real
     /// vertex stage, clipping and setup (shading aside).
     fn coverage_counts(mesh: &Mesh, cam: &Camera, w: u32, h: u32, cull: bool) -> Vec<u8> {
