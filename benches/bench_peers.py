@@ -35,12 +35,11 @@ import platform
 import statistics
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import REPO, cpu_model, git_revision, key_light, load_average, mem_total, usable_cores  # noqa: E402
+from common import REPO, cpu_model, git_revision, key_light, load_average, mem_total, timed, usable_cores  # noqa: E402
 
 MODELS = REPO.parent / "shared" / "models"
 MESHES = [
@@ -54,14 +53,7 @@ CELLS = [((512, 512), "phong"), ((1920, 1080), "flat"), ((1920, 1080), "gouraud"
 
 
 def median_ms(fn: Callable[[], Any], warmup: int, runs: int) -> float:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(runs):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return 1e3 * statistics.median(times)
+    return statistics.median(timed(fn, warmup, runs))
 
 
 def build(kind: str, arg: Any) -> Any:

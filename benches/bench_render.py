@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import gc
 import json
 import os
 import platform
@@ -40,9 +39,9 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
-from common import cpu_model, git_revision, key_light, load_average, mem_total, usable_cores
+from common import cpu_model, git_revision, key_light, load_average, mem_total, timed, usable_cores
 
 REPO = Path(__file__).resolve().parents[1]
 MODELS = REPO.parent / "shared" / "models"
@@ -91,25 +90,6 @@ def peak_rss_kib() -> int:
     """Peak resident set size of this process so far, KiB."""
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return peak // 1024 if sys.platform == "darwin" else peak  # macOS reports bytes
-
-
-def timed(fn: Callable[[], Any], warmup: int, runs: int) -> List[float]:
-    """Call ``fn`` ``warmup`` times untimed, then ``runs`` times; ms per call."""
-    for _ in range(warmup):
-        fn()
-    gc.collect()
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
-        times = []
-        for _ in range(runs):
-            t0 = time.perf_counter_ns()
-            fn()
-            times.append((time.perf_counter_ns() - t0) / 1e6)
-    finally:
-        if was_enabled:
-            gc.enable()
-    return times
 
 
 def build_mesh(key: str) -> Any:

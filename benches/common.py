@@ -1,13 +1,15 @@
 """What the benchmark scripts in benches/ share: the description of the
-machine they ran on (CPU, memory, load, the code's revision), and the light
-they place beside the camera."""
+machine they ran on (CPU, memory, load, the code's revision), the timing of
+warm runs, and the light they place beside the camera."""
 
 from __future__ import annotations
 
+import gc
 import os
 import subprocess
+import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, List
 
 from raster.bench import cpu_model  # noqa: F401 (re-exported for the scripts)
 
@@ -48,6 +50,25 @@ def git_revision() -> str:
         return rev.stdout.strip() + (" (uncommitted changes)" if dirty.stdout.strip() else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
+
+
+def timed(fn: Callable[[], Any], warmup: int, runs: int) -> List[float]:
+    """Call ``fn`` ``warmup`` times untimed, then ``runs`` times; ms per call."""
+    for _ in range(warmup):
+        fn()
+    gc.collect()
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        times = []
+        for _ in range(runs):
+            t0 = time.perf_counter_ns()
+            fn()
+            times.append((time.perf_counter_ns() - t0) / 1e6)
+    finally:
+        if was_enabled:
+            gc.enable()
+    return times
 
 
 def key_light(camera: Any, **kw: Any) -> Any:

@@ -336,8 +336,8 @@ impl Assembly<'_> {
         let positions = corners.positions;
         let uv = |k: usize| self.mesh.uvs.as_ref().map_or([0.0; 2], |t| t[idx[k]].map(f64::from));
         let attr = |k: usize| {
-            let p = positions[k];
-            [p.x as f64, p.y as f64, p.z as f64, self.verts.view_depth[idx[k]], uv(k)[0], uv(k)[1]]
+            let (p, [u, v]) = (positions[k], uv(k));
+            [p.x as f64, p.y as f64, p.z as f64, self.verts.view_depth[idx[k]], u, v]
         };
         let attrs = [attr(0), attr(1), attr(2)];
         let mut counted = false;
@@ -387,15 +387,21 @@ impl Isa {
     /// is `baseline` (for benchmarks and tests of the dispatch). Read once.
     pub fn detect() -> Isa {
         static ISA: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
-        *ISA.get_or_init(|| {
-            let forced = std::env::var("RASTER_SIMD").is_ok_and(|v| v == "baseline");
-            #[cfg(target_arch = "x86_64")]
-            if !forced && std::arch::is_x86_feature_detected!("avx2") {
-                return Isa::Avx2;
-            }
-            let _ = forced;
+        *ISA.get_or_init(|| if std::env::var("RASTER_SIMD").is_ok_and(|v| v == "baseline") { Isa::Baseline } else { Isa::best() })
+    }
+
+    /// The best instruction set this CPU runs.
+    #[cfg(target_arch = "x86_64")]
+    fn best() -> Isa {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            Isa::Avx2
+        } else {
             Isa::Baseline
-        })
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    fn best() -> Isa {
+        Isa::Baseline
     }
 }
 
