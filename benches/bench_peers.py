@@ -92,10 +92,13 @@ def measure(threads: int, warmup: int, runs: int, peers: bool) -> Dict[str, Any]
             scene.add(mesh)
             cell = {"size": [w, h], "shading": shading}
             cell["raster_ms"] = median_ms(lambda: np.asarray(scene.render(camera, w, h, shading=shading, threads=threads)), warmup, runs)
+            # Where raster culls the back faces no one can see (a closed mesh), llvmpipe culls them too.
+            cull = bool(scene.render(camera, w, h, shading=shading, threads=threads, dry_run=True).report[0]["hidden_back_faces_culled"])
+            cell["culled"] = cull
             if gl is not None:
                 glscene = gl.scene(scene)
-                cell["gl_ms"] = median_ms(lambda: glscene.render(camera, w, h, shading=shading), warmup, runs)
-                ours, theirs = scene.render(camera, w, h, shading=shading, threads=threads).rgb, glscene.render(camera, w, h, shading=shading).rgb
+                cell["gl_ms"] = median_ms(lambda: glscene.render(camera, w, h, shading=shading, cull_back_faces=cull), warmup, runs)
+                ours, theirs = scene.render(camera, w, h, shading=shading, threads=threads).rgb, glscene.render(camera, w, h, shading=shading, cull_back_faces=cull).rgb
                 cell["max_levels_vs_gl"] = int(np.abs(ours.astype(int) - theirs.astype(int)).max())
                 cell["within_one_vs_gl"] = float((np.abs(ours.astype(int) - theirs.astype(int)) <= 1).mean())
                 glscene.release()
@@ -195,6 +198,12 @@ def report(args: argparse.Namespace, data: Dict[str, Any], isa: Dict[str, Dict[s
                 text += f" vs {c['gl_ms']:.1f}: **{c['gl_ms'] / c['raster_ms']:.2f}x**"
             cells.append(text)
         lines.append(f"| {row['mesh']} | " + " | ".join(cells) + " |")
+    closed = [row["mesh"] for row in data["rows"] if "missing" not in row and all(c["culled"] for c in row["cells"])]
+    lines += [
+        "",
+        f"Closed meshes ({', '.join(closed) or 'none here'}): raster culls their back faces by itself, none being visible "
+        "from outside (`render.rs`, `hidden_back_faces`), and llvmpipe is given GL's face culling for them, so both skip the same triangles.",
+    ]
     if data["gl"]:
         lines += ["", "Agreement of the two 8-bit images, per cell (max level difference; share of channel values within 1 level):", ""]
         for row in data["rows"]:

@@ -81,6 +81,9 @@ pub struct MeshReport {
     pub lights_kept: Vec<usize>,
     /// Those that cannot, with the reason.
     pub lights_culled: Vec<(usize, String)>,
+    /// Its back faces were culled though culling was off: the mesh is a
+    /// closed surface and the camera outside it, so none could be seen.
+    pub hidden_back_faces_culled: bool,
 }
 
 impl Frame {

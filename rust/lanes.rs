@@ -109,11 +109,48 @@ pub struct Mask(pub [u32; LANES]);
 impl Mask {
     #[inline(always)]
     pub fn any(self) -> bool {
-        self.0.iter().fold(0, |a, &b| a | b) != 0
+        self.bits() != 0
     }
+    /// Bit k set where lane k is, which the span loop walks set bit by set
+    /// bit. On x86-64 two SSE movemasks (every x86-64 CPU has SSE; LLVM does
+    /// not find them in the portable loop, which it scalarises lane by lane).
     #[inline(always)]
-    pub fn get(self, k: usize) -> bool {
-        self.0[k] != 0
+    pub fn bits(self) -> u32 {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_castsi128_ps, _mm_loadu_si128, _mm_movemask_ps};
+            let p = self.0.as_ptr() as *const std::arch::x86_64::__m128i;
+            // SAFETY: SSE2 is part of x86-64; the two loads read the eight lanes.
+            unsafe { (_mm_movemask_ps(_mm_castsi128_ps(_mm_loadu_si128(p))) | (_mm_movemask_ps(_mm_castsi128_ps(_mm_loadu_si128(p.add(1)))) << 4)) as u32 }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let mut b = 0;
+            for k in 0..LANES {
+                b |= (self.0[k] >> 31) << k;
+            }
+            b
+        }
+    }
+
+    /// The first `n` lanes (`n` at most `LANES`): one load from a table.
+    #[inline(always)]
+    pub fn first(n: usize) -> Mask {
+        const fn table() -> [[u32; LANES]; LANES + 1] {
+            let mut t = [[0; LANES]; LANES + 1];
+            let mut n = 0;
+            while n <= LANES {
+                let mut k = 0;
+                while k < n {
+                    t[n][k] = u32::MAX;
+                    k += 1;
+                }
+                n += 1;
+            }
+            t
+        }
+        const FIRST: [[u32; LANES]; LANES + 1] = table();
+        Mask(FIRST[n.min(LANES)])
     }
 }
 

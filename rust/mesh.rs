@@ -34,6 +34,8 @@ pub struct Mesh {
     pub materials: Vec<Material>,
     /// (centre, radius) of a sphere around the used vertices, computed once.
     sphere: (Vec3, f32),
+    /// `is_closed`, computed on first use.
+    closed: std::sync::OnceLock<bool>,
 }
 
 /// Why an array mesh is invalid; the caller adds the file name where there is one.
@@ -123,6 +125,7 @@ impl Mesh {
             material_ids: vec![0; n_tris],
             materials: Vec::new(),
             sphere,
+            closed: std::sync::OnceLock::new(),
         })
     }
 
@@ -142,6 +145,18 @@ impl Mesh {
     /// Axis-aligned bounds (min, max) of the vertices that triangles use.
     pub fn bounds(&self) -> (Vec3, Vec3) {
         bounds(&self.positions, &self.indices)
+    }
+
+    /// Whether the mesh is a closed surface wound outwards: with vertices
+    /// at the same position taken as one (OBJ's split vertices), every edge
+    /// is shared by exactly two triangles, which run along it in opposite
+    /// directions, and the enclosed volume is positive (counter-clockwise
+    /// seen from outside). From a viewpoint outside such a surface every
+    /// back face lies behind a front face, so it can be culled with no change
+    /// to the image (render.rs). Triangles with a repeated vertex are left
+    /// out (they have no area). Computed once, by sorting the edges.
+    pub fn is_closed(&self) -> bool {
+        *self.closed.get_or_init(|| closed_surface(&self.positions, &self.indices))
     }
 
     /// A sphere around the used vertices: the bounds' centre and the largest
@@ -181,6 +196,56 @@ fn bounds(positions: &[Vec3], indices: &[[u32; 3]]) -> (Vec3, Vec3) {
     (lo, hi)
 }
 
+/// `Mesh::is_closed` for any positions and triangles.
+fn closed_surface(positions: &[Vec3], indices: &[[u32; 3]]) -> bool {
+    // One id per distinct position (bit for bit): sort the vertices by position.
+    let key = |p: Vec3| p.to_array().map(f32::to_bits);
+    let mut order: Vec<u32> = (0..positions.len() as u32).collect();
+    order.sort_unstable_by_key(|&i| key(positions[i as usize]));
+    let mut weld = vec![0u32; positions.len()];
+    for (k, w) in order.windows(2).enumerate() {
+        let same = key(positions[w[0] as usize]) == key(positions[w[1] as usize]);
+        weld[w[1] as usize] = if same { weld[w[0] as usize] } else { k as u32 + 1 };
+    }
+    // Each edge as (low id, high id, direction), sorted: every (low, high) must come
+    // exactly twice, once each way. The triangles' connected parts (union-find
+    // over the ids) must each enclose a positive volume: a part wound inwards
+    // shows its back faces from outside.
+    let mut edges = Vec::with_capacity(3 * indices.len());
+    let mut parent: Vec<u32> = (0..positions.len() as u32).collect();
+    fn root(parent: &mut [u32], mut i: u32) -> u32 {
+        while parent[i as usize] != i {
+            parent[i as usize] = parent[parent[i as usize] as usize];
+            i = parent[i as usize];
+        }
+        i
+    }
+    let kept: Vec<[u32; 3]> = indices.iter().map(|t| t.map(|i| weld[i as usize])).filter(|w| w[0] != w[1] && w[1] != w[2] && w[2] != w[0]).collect();
+    for w in &kept {
+        for k in 0..3 {
+            let (a, b) = (w[k], w[(k + 1) % 3]);
+            edges.push(((a.min(b) as u64) << 33) | ((a.max(b) as u64) << 1) | (a > b) as u64);
+            let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+            parent[ra.max(rb) as usize] = ra.min(rb);
+        }
+    }
+    edges.sort_unstable();
+    let manifold = !edges.is_empty() && edges.len() % 2 == 0 && edges.chunks_exact(2).all(|e| e[0] >> 1 == e[1] >> 1 && e[0] & 1 == 0 && e[1] & 1 == 1);
+    if !manifold {
+        return false;
+    }
+    // Six times each part's signed volume, by the divergence theorem, about its first vertex.
+    let mut volume = vec![0.0f64; positions.len()];
+    let mut origin = vec![None; positions.len()];
+    for w in &kept {
+        let r = root(&mut parent, w[0]) as usize;
+        let o = *origin[r].get_or_insert(positions[order[w[0] as usize] as usize].as_dvec3());
+        let [p0, p1, p2] = w.map(|i| positions[order[i as usize] as usize].as_dvec3() - o);
+        volume[r] += p0.dot(p1.cross(p2));
+    }
+    origin.iter().zip(&volume).all(|(o, v)| o.is_none() || *v > 0.0)
+}
+
 /// The bounding sphere of `Mesh::bounding_sphere` for any positions (posed meshes').
 pub fn sphere_of(positions: &[Vec3], indices: &[[u32; 3]]) -> (Vec3, f32) {
     let (lo, hi) = bounds(positions, indices);
@@ -192,6 +257,33 @@ pub fn sphere_of(positions: &[Vec3], indices: &[[u32; 3]]) -> (Vec3, f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn closed_surfaces_are_told_from_open_and_inward_ones() {
+        use crate::shapes::{cube, plane, torus, uv_sphere};
+        // The cube's faces have vertices of their own (split at its edges): welded by position.
+        for m in [uv_sphere(1.0, 12, 6).unwrap(), torus(1.0, 0.3, 12, 8).unwrap(), cube(1.0).unwrap()] {
+            assert!(m.is_closed());
+            let open = Mesh::new(m.positions.clone(), m.indices[1..].to_vec(), None, None).unwrap();
+            assert!(!open.is_closed(), "a face missing");
+            let inward = Mesh::new(m.positions.clone(), m.indices.iter().map(|t| [t[0], t[2], t[1]]).collect(), None, None).unwrap();
+            assert!(!inward.is_closed(), "wound inwards");
+            // A second, inward-wound copy beside it: each edge still pairs up, but that part shows its back.
+            let n = m.positions.len() as u32;
+            let mut p = m.positions.clone();
+            p.extend(m.positions.iter().map(|v| *v * 0.5 + Vec3::X * 5.0));
+            let mut t = m.indices.clone();
+            t.extend(m.indices.iter().map(|t| [t[0] + n, t[2] + n, t[1] + n]));
+            assert!(!Mesh::new(p, t, None, None).unwrap().is_closed(), "an inward part");
+        }
+        assert!(!plane(1.0, 4).unwrap().is_closed());
+        // One face doubled: an edge used four times.
+        let s = uv_sphere(1.0, 12, 6).unwrap();
+        let mut t = s.indices.clone();
+        t.push(t[0]);
+        t.push([t[0][0], t[0][2], t[0][1]]);
+        assert!(!Mesh::new(s.positions.clone(), t, None, None).unwrap().is_closed());
+    }
 
     #[test]
     fn invalid_arrays_name_the_vertex_or_face() {

@@ -1114,6 +1114,7 @@ fn report_dict(py: Python<'_>, r: &crate::frame::MeshReport) -> PyResult<PyObjec
     }
     d.set_item("lights_kept", r.lights_kept.clone())?;
     d.set_item("lights_culled", r.lights_culled.clone())?;
+    d.set_item("hidden_back_faces_culled", r.hidden_back_faces_culled)?;
     Ok(d.into_any().unbind())
 }
 

@@ -16,10 +16,10 @@ use crate::mesh::Mesh;
 use crate::outputs;
 use crate::normals::face_normal;
 use crate::raster::scan::{scan_triangle, Band};
-use crate::raster::setup::{prepare, to_window, Needs, Prepared};
+use crate::raster::setup::{prepare, to_window, Needs, Prepared, ATTRIBUTES};
 use crate::refraction::Glass;
 use crate::supersample;
-use crate::shade::{self, Corners, FlatShader, GouraudShader, PhongShader, ShadeContext, ShadingMode, TexturedShader, Triangle};
+use crate::shade::{self, Corners, FlatShader, LitPoint, GouraudShader, PhongShader, ShadeContext, ShadingMode, TexturedShader, Triangle};
 use crate::transform::{pose, Posed, Transform};
 use crate::transparent::{Layer, NormalShader, Refraction, Resolve, Surface};
 use crate::vertex::{self, Vertices};
@@ -202,6 +202,9 @@ struct ChunkWork {
     drawn: [u64; 3],
     /// Where asked for, each set-up triangle's id and error bounds.
     bounds: Vec<(u32, ErrorBounds)>,
+    /// Untextured flat triangles (by index in `tris`) and where to light
+    /// them: lit together once the chunk is set up, eight at a time.
+    flat: Vec<(u32, LitPoint)>,
 }
 
 impl ChunkWork {
@@ -210,8 +213,20 @@ impl ChunkWork {
         self.bins.iter_mut().for_each(Vec::clear);
         self.drawn = [0; 3];
         self.bounds.clear();
+        self.flat.clear();
     }
 
+    fn new(bands: usize) -> ChunkWork {
+        ChunkWork { tris: Vec::with_capacity(CHUNK), bins: vec![Vec::new(); bands], drawn: [0; 3], bounds: Vec::new(), flat: Vec::new() }
+    }
+
+    /// Light the chunk's untextured flat triangles (`tinted`: with their vertex colours).
+    fn light_flat(&mut self, ctx: &ShadeContext, tinted: bool) {
+        let (flat, tris) = (&self.flat, &mut self.tris);
+        ctx.light_all(flat.len(), tinted, |k| Some(flat[k].1), |k, c| shade::flat_inputs(&mut tris[flat[k].0 as usize], c));
+    }
+
+    #[inline]
     fn push(&mut self, t: Triangle) {
         let i = self.tris.len() as u32;
         let (first, last) = (t.setup.coverage.first_row as usize / BAND_ROWS, t.setup.coverage.last_row as usize / BAND_ROWS);
@@ -236,6 +251,8 @@ struct Assembly<'a> {
     overridden: bool,
     /// The scene id of the mesh's first triangle.
     first_id: u32,
+    /// Back faces are culled: asked for, or none can be seen (`hidden_back_faces`).
+    cull: bool,
 }
 
 /// Index into the item's material table of triangle `f`'s material.
@@ -255,28 +272,29 @@ impl Assembly<'_> {
         let [i0, i1, i2] = self.mesh.indices[f];
         // A mirrored instance is wound the other way: reversed, its front faces stay front.
         let idx = if self.posed.mirror { [i0 as usize, i2 as usize, i1 as usize] } else { [i0 as usize, i1 as usize, i2 as usize] };
+        let (w, h) = (self.settings.width as i32, self.settings.height as i32);
+        let cull = self.cull;
+        let window = &self.verts.window;
+        // Inside every clip plane (the common case): nothing to clip, and prepare culls what is off screen.
+        if let (Some(a), Some(b), Some(c)) = (window[idx[0]], window[idx[1]], window[idx[2]]) {
+            if let Some(p) = prepare([a, b, c], [DVec3::X, DVec3::Y, DVec3::Z], w, h, cull) {
+                self.emit(f, &idx, std::slice::from_ref(&p), out);
+            }
+            return;
+        }
         let clip = [self.verts.clip[idx[0]], self.verts.clip[idx[1]], self.verts.clip[idx[2]]];
         if outside_frustum(&clip) {
             return;
         }
-        let (w, h) = (self.settings.width as i32, self.settings.height as i32);
-        let cull = self.settings.cull_back_faces;
-        let window = &self.verts.window;
-        if let (Some(a), Some(b), Some(c)) = (window[idx[0]], window[idx[1]], window[idx[2]]) {
-            if let Some(p) = prepare([a, b, c], [DVec3::X, DVec3::Y, DVec3::Z], w, h, cull) {
-                self.emit(f, &idx, &[Some(p)], out);
-            }
-            return;
-        }
         let mut poly = [ClipVertex { clip: DVec4::ZERO, bary: DVec3::ZERO }; MAX_CLIPPED];
         let n = clip_triangle(&self.planes, &clip, &mut poly);
-        let mut pieces = [None; MAX_CLIPPED - 2];
+        let mut pieces = [Prepared::NONE; MAX_CLIPPED - 2];
         let mut count = 0;
         for k in 1..n.saturating_sub(1) {
             let piece = [poly[0], poly[k], poly[k + 1]];
             let win = piece.map(|v| to_window(v.clip, w as f64, h as f64));
             if let Some(p) = prepare(win, piece.map(|v| v.bary), w, h, cull) {
-                pieces[count] = Some(p);
+                pieces[count] = p;
                 count += 1;
             }
         }
@@ -331,7 +349,7 @@ impl Assembly<'_> {
 
     /// Finish the set-up of triangle `f`'s pieces that cover pixels, with
     /// what shading needs, and hand them to `out`.
-    fn emit(&self, f: usize, idx: &[usize; 3], pieces: &[Option<Prepared>], out: &mut ChunkWork) {
+    fn emit(&self, f: usize, idx: &[usize; 3], pieces: &[Prepared], out: &mut ChunkWork) {
         let Some(corners) = self.corners(f, idx) else { return };
         let positions = corners.positions;
         let uv = |k: usize| self.mesh.uvs.as_ref().map_or([0.0; 2], |t| t[idx[k]].map(f64::from));
@@ -339,7 +357,6 @@ impl Assembly<'_> {
             let (p, [u, v]) = (positions[k], uv(k));
             [p.x as f64, p.y as f64, p.z as f64, self.verts.view_depth[idx[k]], u, v]
         };
-        let attrs = [attr(0), attr(1), attr(2)];
         let mut counted = false;
         let id = self.first_id + f as u32;
         // Transparent triangles go to the transparent passes, which read Phong's normals.
@@ -347,7 +364,7 @@ impl Assembly<'_> {
         let transparent = material.glass.is_some();
         // A texture is sampled per pixel in every mode; auto's bounds do not model it (Phong).
         let textured = material.texture.is_some() && self.mesh.uvs.is_some() && !transparent;
-        for p in pieces.iter().flatten() {
+        for p in pieces {
             let bounds = if transparent || textured { None } else { self.bounds_for(&corners, p) };
             let mode = if transparent { ShadingMode::Phong } else { self.mode_for(bounds) };
             if !counted {
@@ -363,7 +380,12 @@ impl Assembly<'_> {
                 view_depth: self.settings.depth || transparent,
                 uv: textured,
             };
+            // Only the planes asked for read the attributes.
+            let attrs = if needs.position || needs.view_depth || needs.uv { [attr(0), attr(1), attr(2)] } else { [[0.0; ATTRIBUTES]; 3] };
             let tinted = corners.tints.is_some();
+            if mode == ShadingMode::Flat && !textured {
+                out.flat.push((out.tris.len() as u32, shade::flat_point(self.ctx, &corners, p.front)));
+            }
             out.push(Triangle { setup: p.finish(&attrs, needs), a, b, face_normal, material: corners.material, mode, transparent, tinted, textured, id });
         }
     }
@@ -472,6 +494,20 @@ fn scan_transparent<'a>(layers: &mut [(Band<'a>, Band<'a>)], chunks: &[ChunkWork
     });
 }
 
+/// Whether none of an item's back faces can be seen, so that culling them
+/// changes nothing: its mesh is a closed surface wound outwards
+/// (`Mesh::is_closed`), opaque (the refraction passes draw back faces), and
+/// its bounding sphere lies wholly beyond the near plane, so that every
+/// pixel's ray starts outside it and meets a front face before any back face.
+/// Half a closed mesh's triangles then skip set-up and the depth test.
+/// Pixels where a back face and the front face over it tie in depth, at a
+/// silhouette, may show the front face where the back one won the tie.
+fn hidden_back_faces(mesh: &Mesh, posed: &Posed, materials: &[Material], camera: &Camera) -> bool {
+    let (centre, radius) = posed.sphere;
+    let depth = -(camera.view() * centre.as_dvec3().extend(1.0)).z;
+    depth - radius as f64 > camera.near && materials.iter().all(|m| m.glass.is_none()) && mesh.is_closed()
+}
+
 /// The materials an item is drawn with: its own, the mesh's, or the default.
 fn item_materials<'a>(item: &'a SceneItem, default: &'a [Material]) -> &'a [Material] {
     match &item.material {
@@ -543,7 +579,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         let planes = ClipPlanes::new(settings.width, settings.height);
         let isa = settings.isa.unwrap_or_else(Isa::detect);
         let mut chunks: Vec<ChunkWork> =
-            (0..CHUNKS_PER_BATCH).map(|_| ChunkWork { tris: Vec::new(), bins: vec![Vec::new(); bands.len()], drawn: [0; 3], bounds: Vec::new() }).collect();
+            (0..CHUNKS_PER_BATCH).map(|_| ChunkWork::new(bands.len())).collect();
         let mut first_id = 0u32;
         for item in &scene.items {
             let mesh = &*item.mesh;
@@ -571,7 +607,9 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             if settings.shading == ShadingMode::Gouraud {
                 vertex::light_vertices(&mut verts, &posed.positions, &posed.normals, mesh.colours.as_deref(), &mesh.indices, &ctx, |f| material_index(mesh, overridden, f));
             }
-            let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: settings.shading, planes, settings, overridden, first_id };
+            mesh_report.hidden_back_faces_culled = !settings.cull_back_faces && hidden_back_faces(mesh, &posed, materials, camera);
+            let cull = settings.cull_back_faces || mesh_report.hidden_back_faces_culled;
+            let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: settings.shading, planes, settings, overridden, first_id, cull };
             let n = mesh.indices.len();
             for batch in (0..n).step_by(CHUNK * CHUNKS_PER_BATCH) {
                 if cancel.load(Ordering::Relaxed) {
@@ -584,6 +622,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                     for f in start..end {
                         asm.triangle(f, work);
                     }
+                    work.light_flat(&ctx, mesh.colours.is_some());
                 });
                 for work in &chunks {
                     for (total, d) in mesh_report.drawn.iter_mut().zip(work.drawn) {
@@ -764,6 +803,44 @@ mod tests {
         }
     }
 
+    #[test]
+    fn culling_the_hidden_back_faces_of_a_closed_mesh_changes_no_pixel() {
+        // The same torus, alone (closed: its back faces are culled) and with one
+        // more triangle behind the camera (open: they are drawn and depth-tested).
+        let torus = crate::shapes::torus(1.0, 0.4, 40, 20).unwrap();
+        let mut p = torus.positions.clone();
+        let n = p.len() as u32;
+        p.extend([Vec3::new(0.0, 0.0, 9.0), Vec3::new(1.0, 0.0, 9.0), Vec3::new(0.0, 1.0, 9.0)]);
+        let mut t = torus.indices.clone();
+        t.push([n, n + 1, n + 2]);
+        let mut normals = torus.normals.clone();
+        normals.extend([Vec3::Z; 3]);
+        let open = Mesh::new(p, t, Some(normals), None).unwrap();
+        let colours = LightColours { ambient: Vec3::ZERO, diffuse: Vec3::ONE, specular: Vec3::ONE };
+        let cam = camera(DVec3::new(0.5, 2.0, 3.0), DVec3::ZERO, 45.0, 0.1);
+        for shading in [ShadingMode::Flat, ShadingMode::Gouraud, ShadingMode::Phong] {
+            let frame = |mesh: &Mesh| {
+                let mut scene = scene_of(mesh.clone());
+                scene.items[0].material = None;
+                scene.lights.push(Light::point(Vec3::new(2.0, 3.0, 4.0), crate::light::Attenuation::NONE, None, colours).unwrap());
+                let s = RenderSettings { width: 160, height: 120, shading, depth: true, ..Default::default() };
+                render(&scene, &cam, &s, &AtomicBool::new(false)).unwrap()
+            };
+            let (culled, drawn) = (frame(&torus), frame(&open));
+            assert!(culled.report[0].hidden_back_faces_culled && !drawn.report[0].hidden_back_faces_culled);
+            assert!(culled.report[0].drawn.iter().sum::<u64>() < drawn.report[0].drawn.iter().sum::<u64>());
+            // Tolerance 0: every back face lies behind a front face, so no pixel changes
+            // (a depth tie at a silhouette could; this view has none).
+            let differ = culled.rgb.chunks(3).zip(drawn.rgb.chunks(3)).enumerate().filter(|(_, (a, b))| a != b).map(|(i, (a, b))| (i % 160, i / 160, a.to_vec(), b.to_vec())).collect::<Vec<_>>();
+            assert!(differ.is_empty(), "{shading:?}: {} pixels differ, first {:?}", differ.len(), &differ[..differ.len().min(4)]);
+            assert!(culled.depth == drawn.depth, "{shading:?}: depth differs");
+        }
+        // From inside the torus's bounding sphere nothing is culled.
+        let inside = camera(DVec3::new(0.0, 0.2, 0.0), DVec3::new(1.0, 0.0, 0.0), 60.0, 0.05);
+        let s = RenderSettings { width: 32, height: 32, ..Default::default() };
+        assert!(!render(&scene_of(torus), &inside, &s, &AtomicBool::new(false)).unwrap().report[0].hidden_back_faces_culled);
+    }
+
     /// How many set-up triangles cover each pixel centre, through the real
     /// vertex stage, clipping and setup (shading aside).
     fn coverage_counts(mesh: &Mesh, cam: &Camera, w: u32, h: u32, cull: bool) -> Vec<u8> {
@@ -774,8 +851,8 @@ mod tests {
         let materials = [Material::default()];
         let ctx = ShadeContext { materials: &materials, lights: &lights, model: SpecularModel::Blinn, viewer: Viewer::Infinite(Vec3::Z), two_sided: false };
         let posed = pose(mesh, &Transform::IDENTITY).unwrap();
-        let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: ShadingMode::Flat, planes, settings: &settings, overridden: true, first_id: 0 };
-        let mut work = ChunkWork { tris: Vec::new(), bins: vec![Vec::new(); (h as usize).div_ceil(BAND_ROWS)], drawn: [0; 3], bounds: Vec::new() };
+        let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: ShadingMode::Flat, planes, settings: &settings, overridden: true, first_id: 0, cull };
+        let mut work = ChunkWork::new((h as usize).div_ceil(BAND_ROWS));
         for f in 0..mesh.indices.len() {
             asm.triangle(f, &mut work);
         }

@@ -3,7 +3,7 @@
 //! it computes per pixel.
 
 use crate::light::Material;
-use crate::lanes::{Lanes, Real, V3};
+use crate::lanes::{Lanes, Real, LANES, V3};
 use crate::lighting::{shade, shade_point, Lights, SpecularModel, Viewer};
 use crate::raster::scan::{Pixels, Shaded, SpanShader, UV};
 use crate::raster::setup::Setup;
@@ -62,6 +62,53 @@ impl ShadeContext<'_> {
     pub fn light_points(&self, m: u32, p: V3<Lanes>, n: V3<Lanes>, tint: Option<V3<Lanes>>) -> V3<Lanes> {
         shade(&self.materials[m as usize], self.lights, self.model, p, n, self.viewer.at_points(p), tint)
     }
+
+    /// `light` of many points, `LANES` of one material at a time (the lanes'
+    /// lighting, whose powf is within 3e-7 of libm's): setup's batches, flat's
+    /// centroids and Gouraud's vertices. `input(k)` is point k's material,
+    /// position, unit normal and tint (read only where `tinted`), or None for
+    /// a point not to light; `output(k, colour)` receives the others.
+    pub fn light_all(&self, count: usize, tinted: bool, input: impl Fn(usize) -> Option<LitPoint>, mut output: impl FnMut(usize, Vec3)) {
+        let mut batch = [(0usize, LitPoint::default()); LANES];
+        let mut len = 0;
+        let mut flush = |batch: &[(usize, LitPoint)]| {
+            // Lanes past the batch repeat its first point: lit, not written.
+            let mut lanes = [[Lanes::splat(0.0); 3]; 3];
+            for k in 0..LANES {
+                let q = &batch[if k < batch.len() { k } else { 0 }].1;
+                for (lane, v) in lanes.iter_mut().zip([q.position, q.normal, q.tint]) {
+                    (lane[0].0[k], lane[1].0[k], lane[2].0[k]) = (v.x, v.y, v.z);
+                }
+            }
+            let [p, n, t] = lanes.map(|[x, y, z]| V3 { x, y, z });
+            let c = self.light_points(batch[0].1.material, p, n, tinted.then_some(t));
+            for (k, (i, _)) in batch.iter().enumerate() {
+                output(*i, Vec3::new(c.x.0[k], c.y.0[k], c.z.0[k]));
+            }
+        };
+        for i in 0..count {
+            let Some(point) = input(i) else { continue };
+            if len == LANES || (len > 0 && batch[0].1.material != point.material) {
+                flush(&batch[..len]);
+                len = 0;
+            }
+            batch[len] = (i, point);
+            len += 1;
+        }
+        if len > 0 {
+            flush(&batch[..len]);
+        }
+    }
+}
+
+/// A point to light in a batch (`ShadeContext::light_all`).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LitPoint {
+    pub material: u32,
+    pub position: Vec3,
+    pub normal: Vec3,
+    /// A vertex colour multiplying `ka` and `kd`.
+    pub tint: Vec3,
 }
 
 /// A set-up triangle with its shading inputs, laid out for the pixel loop.
@@ -133,7 +180,9 @@ fn split(ctx: &ShadeContext, m: u32, p: Vec3, n: Vec3, tint: Vec3) -> (Vec3, Vec
 /// concrete one: Auto has chosen before), lit from the front or, where
 /// two-sided lighting applies to a back face, from behind. `textured`: for
 /// flat and Gouraud, `a` and `b` are `split`'s `e` and `a` (at the centroid
-/// in `[0]`, or per corner), for the texture sample per pixel.
+/// in `[0]`, or per corner), for the texture sample per pixel. An
+/// untextured flat triangle is lit in a batch instead (`flat_point`,
+/// `flat_inputs`): here its `a` and `b` are left zero.
 pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool, textured: bool) -> ([Vec3; 3], [Vec3; 3], Vec3) {
     let flip = if front || !ctx.two_sided { 1.0 } else { -1.0 };
     let face = t.face_normal * flip;
@@ -150,12 +199,8 @@ pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool, t
             let c = [corner(0), corner(1), corner(2)];
             ([c[0].0, c[1].0, c[2].0], [c[0].1, c[1].1, c[2].1], face)
         }
-        ShadingMode::Flat => {
-            let centroid = (t.positions[0] + t.positions[1] + t.positions[2]) / 3.0;
-            let tint = t.tints.map(|c| (c[0] + c[1] + c[2]) / 3.0);
-            let c = ctx.light(t.material, centroid, face, tint);
-            ([clamp01(c); 3], [c; 3], face)
-        }
+        // Lit in the setup's batch, from `flat_point`; `flat_inputs` fills these in.
+        ShadingMode::Flat => ([Vec3::ZERO; 3], [Vec3::ZERO; 3], face),
         ShadingMode::Gouraud => {
             let colour = |k: usize| match t.colours[k] {
                 Some((f, b)) => if flip > 0.0 { f } else { b },
@@ -167,6 +212,25 @@ pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool, t
         }
         ShadingMode::Phong | ShadingMode::Auto => (t.tints.unwrap_or([Vec3::ZERO; 3]), [normal(0), normal(1), normal(2)], face),
     }
+}
+
+/// Where flat shading lights an untextured triangle (SPEC.md 'Shading
+/// modes': at the centroid with the face normal, flipped as `inputs` flips
+/// it), with the corners' mean vertex colour as its tint.
+pub fn flat_point(ctx: &ShadeContext, t: &Corners, front: bool) -> LitPoint {
+    let flip = if front || !ctx.two_sided { 1.0 } else { -1.0 };
+    LitPoint {
+        material: t.material,
+        position: (t.positions[0] + t.positions[1] + t.positions[2]) / 3.0,
+        normal: t.face_normal * flip,
+        tint: t.tints.map_or(Vec3::ONE, |c| (c[0] + c[1] + c[2]) / 3.0),
+    }
+}
+
+/// An untextured flat triangle's inputs from its lit colour `c`: `a` clamped, `b` linear.
+pub fn flat_inputs(t: &mut Triangle, c: Vec3) {
+    t.a = [clamp01(c); 3];
+    t.b = [c; 3];
 }
 
 pub struct FlatShader;

@@ -3,7 +3,7 @@
 
 use crate::clip::ClipPlanes;
 use crate::raster::setup::{to_window, WindowVertex};
-use crate::shade::ShadeContext;
+use crate::shade::{LitPoint, ShadeContext};
 use glam::{DMat4, DVec4, Vec3};
 use rayon::prelude::*;
 
@@ -60,17 +60,21 @@ pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], t
             }
         }
     }
-    let light = |i: usize| {
-        let (m, p, n) = (material[i], positions[i], normals[i]);
-        if m == u32::MAX || n == Vec3::ZERO {
-            return (Vec3::ZERO, Vec3::ZERO);
-        }
-        let tint = tints.map(|c| c[i]);
-        let front = ctx.light(m, p, n, tint);
-        let back = if ctx.two_sided { ctx.light(m, p, -n, tint) } else { front };
-        (front, back)
-    };
+    // Lit in parallel runs, each `LANES` vertices of one material at a time (`light_all`).
     let n = positions.len();
-    vs.colours = if n >= PARALLEL_MIN { (0..n).into_par_iter().map(light).collect() } else { (0..n).map(light).collect() };
+    let run = if n >= PARALLEL_MIN { 1024 } else { n.max(1) };
+    let mut colours = vec![(Vec3::ZERO, Vec3::ZERO); n];
+    colours.par_chunks_mut(run).enumerate().for_each(|(r, out)| {
+        let point = |k: usize, flip: f32| {
+            let i = r * run + k;
+            let (m, n) = (material[i], normals[i]);
+            (m != u32::MAX && n != Vec3::ZERO).then(|| LitPoint { material: m, position: positions[i], normal: n * flip, tint: tints.map_or(Vec3::ONE, |c| c[i]) })
+        };
+        ctx.light_all(out.len(), tints.is_some(), |k| point(k, 1.0), |k, c| out[k] = (c, c));
+        if ctx.two_sided {
+            ctx.light_all(out.len(), tints.is_some(), |k| point(k, -1.0), |k, c| out[k].1 = c);
+        }
+    });
+    vs.colours = colours;
     vs.colour_material = material;
 }

@@ -462,9 +462,19 @@ def test_ids_bounds_and_report_shapes():
     # Without the options there is nothing.
     plain = scene.render(camera, 120, 90, shading="auto")
     assert plain.ids is None and plain.error_bounds is None
-    # Culled back faces are not drawn: NaN bounds, and not counted.
+    # Culled back faces are not drawn: NaN bounds, and not counted. Both meshes are
+    # closed and seen from outside, so their hidden back faces are culled anyway.
+    assert [r["hidden_back_faces_culled"] for r in frame.report] == [True, True]
     culled = scene.render(camera, 120, 90, shading="auto", cull_back_faces=True, error_bounds=True)
-    assert np.isnan(culled.error_bounds[:, 0]).sum() > np.isnan(frame.error_bounds[:, 0]).sum()
+    assert np.array_equal(np.isnan(culled.error_bounds[:, 0]), np.isnan(frame.error_bounds[:, 0]))
+    # One face fewer opens the sphere: its back faces are then drawn unless culling is asked for.
+    sphere = Mesh.uv_sphere(0.8, 32, 16)
+    open_scene = Scene(lights=[PointLight((2.0, 3.0, 4.0))])
+    open_scene.add(Mesh(sphere.positions, sphere.indices[1:]))
+    drawn = open_scene.render(camera, 120, 90, shading="auto", error_bounds=True)
+    culled = open_scene.render(camera, 120, 90, shading="auto", cull_back_faces=True, error_bounds=True)
+    assert not drawn.report[0]["hidden_back_faces_culled"]
+    assert np.isnan(culled.error_bounds[:, 0]).sum() > np.isnan(drawn.error_bounds[:, 0]).sum()
 
 
 def test_ids_are_the_same_in_every_mode():
@@ -575,6 +585,30 @@ def test_spot_pointing_away_is_culled_with_its_reason_and_changes_nothing():
     evaluated = sphere_scene(KEY, AWAY_SPOT, mesh=uncullable(sphere))
     assert evaluated.render(camera, 16, 16, dry_run=True).report[0]["lights_culled"] == []
     assert_same_images(sphere_scene(KEY, AWAY_SPOT, mesh=with_normals(sphere)), evaluated, camera, evaluated=True)
+
+
+def test_hidden_back_faces_are_culled_and_change_nothing():
+    # The sphere alone is closed; with one more triangle behind the camera it is
+    # open, and its back faces are drawn and lose the depth test everywhere.
+    sphere = with_normals(Mesh.uv_sphere(1.0, 48, 24))
+    n = sphere.num_vertices
+    behind = np.float32([[0.0, 0.0, 9.0], [1.0, 0.0, 9.0], [0.0, 1.0, 9.0]])
+    opened = Mesh(
+        np.concatenate([sphere.positions, behind]),
+        np.concatenate([sphere.indices, [[n, n + 1, n + 2]]]),
+        np.concatenate([sphere.vertex_normals, np.float32([[0.0, 0.0, 1.0]] * 3)]),
+    )
+    camera = Camera.perspective((0.6, 0.8, 3.5), fov=45.0)
+    closed, open_ = sphere_scene(KEY, mesh=sphere), sphere_scene(KEY, mesh=opened)
+    assert closed.render(camera, 64, 64, dry_run=True).report[0]["hidden_back_faces_culled"]
+    assert not open_.render(camera, 64, 64, dry_run=True).report[0]["hidden_back_faces_culled"]
+    assert "back faces culled: the mesh is closed" in closed.explain(camera, 64, 64)
+    assert_same_images(closed, open_, camera)
+    assert_same_images(closed, open_, camera, two_sided=True)
+    # A camera inside the sphere sees its back faces: nothing is culled.
+    inside = Camera.perspective((0.0, 0.0, 0.3), target=(0.0, 0.0, -1.0), fov=60.0, near=0.05)
+    assert not closed.render(inside, 32, 32, dry_run=True).report[0]["hidden_back_faces_culled"]
+    assert (closed.render(inside, 32, 32, depth=True).depth < np.inf).all()
 
 
 def test_point_light_out_of_range_is_culled_with_its_reason_and_changes_nothing():

@@ -100,6 +100,24 @@ def test_llvmpipe_draws_what_raster_draws(gl, shading, specular):
     assert (rgb[~theirs.covered] == 0).all()  # the background
 
 
+def test_llvmpipe_face_culling_draws_the_same_closed_sphere(gl):
+    """GL's face culling on a closed mesh seen from outside, as raster culls its
+    hidden back faces by itself: the same image, but at the few silhouette pixels
+    where a back and a front face tie in GL's 24-bit depth (at most 0.2% of them)."""
+    scene, camera = sphere_scene(), raster.Camera.perspective((0.5, 0.9, 3.6), fov=40.0, near=0.5, far=20.0)
+    assert scene.render(camera, 160, 120, dry_run=True).report[0]["hidden_back_faces_culled"]
+    glscene = gl.scene(scene)
+    try:
+        for shading in ("flat", "gouraud", "phong"):
+            drawn = glscene.render(camera, 160, 120, shading).rgb
+            culled = glscene.render(camera, 160, 120, shading, cull_back_faces=True).rgb
+            covered = (drawn != 0).any(-1)
+            assert covered.sum() > 0.3 * 160 * 120
+            assert (drawn != culled).any(-1).sum() <= 0.002 * covered.sum(), shading
+    finally:
+        glscene.release()
+
+
 def test_llvmpipe_keeps_its_thread_count(gl):
     with pytest.raises(peers.PeerUnavailable, match="LP_NUM_THREADS"):
         peers.llvmpipe(threads=gl.threads + 1)

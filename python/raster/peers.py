@@ -292,9 +292,12 @@ class GLScene:
         specular: str = "blinn",
         local_viewer: Optional[bool] = None,
         linear: bool = False,
+        cull_back_faces: bool = False,
     ) -> GLFrame:
         """Draw and read back into NumPy: 8-bit ``rgb`` (clamped as SPEC.md says for each mode),
-        or with ``linear`` the unclamped float colours and the coverage."""
+        or with ``linear`` the unclamped float colours and the coverage. ``cull_back_faces``:
+        GL's face culling (counter-clockwise fronts), which raster does by itself where no back
+        face can be seen (a closed mesh seen from outside)."""
         if shading not in VERTEX:
             raise ValueError(f"shading must be 'flat', 'gouraud' or 'phong', got {shading!r}")
         if specular not in ("blinn", "phong"):
@@ -307,6 +310,12 @@ class GLScene:
         fbo = self.gl.framebuffer(width, height, linear)
         fbo.use()
         ctx.enable(moderngl.DEPTH_TEST)
+        if cull_back_faces:
+            ctx.front_face = "ccw"
+            ctx.cull_face = "back"
+            ctx.enable(moderngl.CULL_FACE)
+        else:
+            ctx.disable(moderngl.CULL_FACE)
         ctx.depth_func = "<"
         background = tuple(self.scene.background)
         fbo.clear(*background, 0.0, depth=1.0)

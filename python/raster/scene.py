@@ -52,6 +52,8 @@ class Scene(_raster.Scene):
                 f"(flat {report['flat']}, gouraud {report['gouraud']}, phong {report['phong']}); "
                 f"the other {report['triangles'] - drawn} are off-screen, culled or zero-area"
             )
+            if report["hidden_back_faces_culled"]:
+                lines.append("  back faces culled: the mesh is closed and the camera outside it, so none can be seen")
             for i in report["lights_kept"]:
                 lines.append(f"  light {i} kept: {lights[i]!r}")
             for i, why in report["lights_culled"]:

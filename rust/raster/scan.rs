@@ -6,7 +6,7 @@
 //! compiles to vector code.
 
 use super::setup::Setup;
-use crate::lanes::{Lanes, Real, LANES, V3};
+use crate::lanes::{Lanes, Mask, Real, LANES, V3};
 use glam::Vec3;
 
 /// Where in `VertexAttributes` the view depth is; world position is 0..3.
@@ -129,9 +129,21 @@ pub fn quantise_lanes(c: Lanes) -> [u8; LANES] {
 #[inline(always)]
 fn load(buf: &[f32], n: usize, fill: f32) -> Lanes {
     match buf.get(..LANES) {
-        Some(full) => Lanes::select(Lanes::from_fn(|k| k as f32).lt(Lanes::splat(n as f32)), Lanes::from_fn(|k| full[k]), Lanes::splat(fill)),
+        Some(full) => Lanes::select(Mask::first(n), Lanes::from_fn(|k| full[k]), Lanes::splat(fill)),
         None => Lanes::from_fn(|k| if k < n { buf[k] } else { fill }),
     }
+}
+
+/// The lanes whose bits are set in `bits`, in order.
+#[inline(always)]
+fn set_lanes(mut bits: u32) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (bits != 0).then(|| {
+            let k = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            k
+        })
+    })
 }
 
 /// A step's linear colour, its quantised bytes and the clamped colour. A
@@ -170,14 +182,25 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
             let i = row + x;
             // (x + k) as f32, with one integer conversion a step (integers
             // below 2^24 add exactly), then the same roundings as `Plane::at`'s callers.
-            let x_f = x as f32;
+            let x_f = x as i32 as f32;
             let fx = Lanes::from_fn(|k| (x_f + k as f32) + 0.5 - ox);
             let z = s.z.at_lanes(fx, fy);
             // The `less` test, written so that a NaN depth fails it too;
             // lanes past the span compare against -inf and fail.
             let pass = z.lt(load(&band.zbuf[i..], n, f32::NEG_INFINITY));
-            if !pass.any() {
+            let passed = pass.bits();
+            if passed == 0 {
                 continue;
+            }
+            // Depth written as one vector store where the buffer holds a whole step
+            // (the other lanes keep their values): a later step's vector load
+            // over these pixels then never waits on eight narrow stores.
+            match band.zbuf.get_mut(i..i + LANES) {
+                Some(out) => {
+                    let kept = Lanes::from_fn(|k| out[k]);
+                    out.copy_from_slice(&Lanes::select(pass, z, kept).0);
+                }
+                None => set_lanes(passed).for_each(|k| band.zbuf[i + k] = z.0[k]),
             }
             let (inv_q, b) = if need_q {
                 let inv_q = Lanes::splat(1.0) / s.q.at_lanes(fx, fy);
@@ -190,16 +213,15 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
                 Some(u) => u,
                 None => shade_step(tri, shader, &px),
             };
-            for k in (0..n).filter(|&k| pass.get(k)) {
+            for k in set_lanes(passed) {
                 let i = i + k;
-                band.zbuf[i] = z.0[k];
                 band.rgb[3 * i..3 * i + 3].copy_from_slice(&[r[k], g[k], bl[k]]);
             }
             if !extras {
                 continue;
             }
             let view_depth = band.depth.is_some().then(|| px.attribute(VIEW_DEPTH));
-            for k in (0..n).filter(|&k| pass.get(k)) {
+            for k in set_lanes(passed) {
                 let i = i + k;
                 if let Some(l) = band.linear.as_deref_mut() {
                     l[3 * i..3 * i + 3].copy_from_slice(&[linear.x.0[k], linear.y.0[k], linear.z.0[k]]);

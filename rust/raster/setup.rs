@@ -187,11 +187,10 @@ impl SpanWalker {
     pub fn next_span(&mut self) -> (i32, i32) {
         let (mut lo, mut hi, mut row_in) = (0i64, self.width - 1, true);
         for b in &mut self.bounds {
-            match b.kind {
-                BoundKind::Lower => lo = lo.max(b.q),
-                BoundKind::Upper => hi = hi.min(b.q),
-                BoundKind::Row => row_in &= b.q >= 0,
-            }
+            // Selects, not a branch on the kind (which differs from triangle to triangle).
+            lo = lo.max(if b.kind == BoundKind::Lower { b.q } else { i64::MIN });
+            hi = hi.min(if b.kind == BoundKind::Upper { b.q } else { i64::MAX });
+            row_in &= b.kind != BoundKind::Row || b.q >= 0;
             b.q += b.dq;
             b.r += b.dr;
             if b.r >= b.s {
@@ -216,9 +215,11 @@ pub struct Plane {
 }
 
 impl Plane {
+    /// The row's part first: along a span it is the same, so the span loop
+    /// computes it once a row.
     #[inline(always)]
     pub fn at(&self, x: f32, y: f32) -> f32 {
-        self.at_origin + self.dx * x + self.dy * y
+        (self.at_origin + self.dy * y) + self.dx * x
     }
 
     /// `at` for a span step's pixels of one row.
@@ -326,6 +327,21 @@ pub struct Needs {
 }
 
 impl Prepared {
+    /// A placeholder that covers nothing (filled in before use).
+    pub const NONE: Prepared = {
+        let edge = Edge { a: 0, b: 0, c: 0 };
+        let vertex = WindowVertex { x: 0, y: 0, z: 0.0, inv_w: 0.0 };
+        Prepared {
+            coverage: Coverage { edges: [edge; 3], steps: [[0; 2]; 3], first_row: 0, last_row: -1, width: 0 },
+            v: [vertex; 3],
+            bary: [DVec3::ZERO; 3],
+            area: 0,
+            first_col: 0,
+            last_col: -1,
+            front: false,
+        }
+    };
+
     /// The triangle's area in pixels.
     pub fn pixel_area(&self) -> f64 {
         self.area as f64 / (2 * SUBPIXEL * SUBPIXEL) as f64
@@ -333,14 +349,15 @@ impl Prepared {
 
     /// The interpolation planes that `needs` asks for (the others are left
     /// zero), given the original vertices' attributes.
+    #[inline]
     pub fn finish(&self, attrs: &[VertexAttributes; 3], needs: Needs) -> Setup {
         let (v, bary, cov) = (&self.v, &self.bary, &self.coverage);
         // Screen-space barycentrics lambda_k = E_k / area: 1 at vertex k, with
         // per-pixel gradients 256 (a, b) / area (edge k is opposite vertex k).
         let s = SUBPIXEL as f64;
-        let area = self.area as f64;
+        let scale = s / self.area as f64;
         let [e0, e1, e2] = &cov.edges;
-        let grad = [(e0.a as f64 * s / area, e0.b as f64 * s / area), (e1.a as f64 * s / area, e1.b as f64 * s / area), (e2.a as f64 * s / area, e2.b as f64 * s / area)];
+        let grad = [(e0.a as f64 * scale, e0.b as f64 * scale), (e1.a as f64 * scale, e1.b as f64 * scale), (e2.a as f64 * scale, e2.b as f64 * scale)];
         let (x0, y0) = (v[0].x as f64 / s, v[0].y as f64 / s);
         // The origin: vertex 0 moved into the covered rows' and columns' centres.
         let ox = x0.clamp(self.first_col as f64 + 0.5, self.last_col as f64 + 0.5);
