@@ -642,6 +642,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                     scan_transparent(layers, &chunks, first_glass, cancel);
                 }
             }
+            vertex::recycle(verts);
             let mirror = posed.mirror;
             instances.push(outputs::Instance { first_id, mesh, mirror, posed: settings.normals.then_some(posed) });
             first_glass += materials.len();

@@ -6,7 +6,9 @@ use crate::raster::setup::{to_window, WindowVertex};
 use crate::shade::{LitPoint, ShadeContext};
 use glam::{DMat4, DVec4, Vec3};
 use rayon::prelude::*;
+use std::sync::Mutex;
 
+#[derive(Default)]
 pub struct Vertices {
     pub clip: Vec<DVec4>,
     /// Window position where the vertex is inside every clip plane (the fast
@@ -22,27 +24,43 @@ pub struct Vertices {
 /// Below this many vertices the stage (and posing, transform.rs) runs on the calling thread.
 pub const PARALLEL_MIN: usize = 4096;
 
+/// Vertex arrays kept from one render for the next: a mesh of 300k
+/// vertices would otherwise fault in 12 MB of fresh pages every frame.
+/// At most `SPARE_SETS` sets, of at most `SPARE_VERTICES` vertices each.
+static SPARE: Mutex<Vec<Vertices>> = Mutex::new(Vec::new());
+const SPARE_SETS: usize = 4;
+const SPARE_VERTICES: usize = 1 << 20;
+
+/// Hand `vs`'s arrays back for a later `transform` to fill.
+pub fn recycle(vs: Vertices) {
+    let mut spare = SPARE.lock().unwrap_or_else(|e| e.into_inner());
+    if spare.len() < SPARE_SETS && vs.clip.capacity() <= SPARE_VERTICES {
+        spare.push(vs);
+    }
+}
+
 /// Transform world `positions` to clip and window space.
 pub fn transform(positions: &[Vec3], view: &DMat4, proj: &DMat4, planes: &ClipPlanes, width: u32, height: u32) -> Vertices {
     let map = |p: &Vec3| {
         let v = *view * p.as_dvec3().extend(1.0);
         let c = *proj * v;
         let w = planes.inside(c).then(|| to_window(c, width as f64, height as f64));
-        (c, w, -v.z)
+        (c, (w, -v.z))
     };
-    let out: Vec<_> = if positions.len() >= PARALLEL_MIN { positions.par_iter().map(map).collect() } else { positions.iter().map(map).collect() };
-    let mut vs = Vertices {
-        clip: Vec::with_capacity(out.len()),
-        window: Vec::with_capacity(out.len()),
-        view_depth: Vec::with_capacity(out.len()),
-        colours: Vec::new(),
-        colour_material: Vec::new(),
-    };
-    for (c, w, d) in out {
-        vs.clip.push(c);
-        vs.window.push(w);
-        vs.view_depth.push(d);
+    // Straight into the three arrays (no array of tuples in between), spare ones where there are.
+    let mut vs = SPARE.lock().unwrap_or_else(|e| e.into_inner()).pop().unwrap_or_default();
+    vs.clip.clear();
+    vs.window.clear();
+    vs.view_depth.clear();
+    vs.colours.clear();
+    vs.colour_material.clear();
+    let mut arrays = (std::mem::take(&mut vs.clip), (std::mem::take(&mut vs.window), std::mem::take(&mut vs.view_depth)));
+    if positions.len() >= PARALLEL_MIN {
+        arrays.par_extend(positions.par_iter().map(map));
+    } else {
+        arrays.extend(positions.iter().map(map));
     }
+    (vs.clip, (vs.window, vs.view_depth)) = arrays;
     vs
 }
 
@@ -52,7 +70,9 @@ pub fn transform(positions: &[Vec3], view: &DMat4, proj: &DMat4, planes: &ClipPl
 /// `positions` and `normals` are the posed mesh's (world space); `tints`
 /// its vertex colours, where it has them.
 pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], tints: Option<&[Vec3]>, indices: &[[u32; 3]], ctx: &ShadeContext, material_of: impl Fn(usize) -> u32) {
-    let mut material = vec![u32::MAX; positions.len()];
+    // Into the spare arrays `transform` left (cleared) in `vs`.
+    let mut material = std::mem::take(&mut vs.colour_material);
+    material.resize(positions.len(), u32::MAX);
     for (f, t) in indices.iter().enumerate() {
         for &v in t {
             if material[v as usize] == u32::MAX {
@@ -63,7 +83,8 @@ pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], t
     // Lit in parallel runs, each `LANES` vertices of one material at a time (`light_all`).
     let n = positions.len();
     let run = if n >= PARALLEL_MIN { 1024 } else { n.max(1) };
-    let mut colours = vec![(Vec3::ZERO, Vec3::ZERO); n];
+    let mut colours = std::mem::take(&mut vs.colours);
+    colours.resize(n, (Vec3::ZERO, Vec3::ZERO));
     colours.par_chunks_mut(run).enumerate().for_each(|(r, out)| {
         let point = |k: usize, flip: f32| {
             let i = r * run + k;
