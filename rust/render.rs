@@ -15,7 +15,7 @@ use crate::lighting::{Lights, SpecularModel, Viewer};
 use crate::mesh::Mesh;
 use crate::outputs;
 use crate::normals::face_normal;
-use crate::raster::scan::{scan_triangle, Band};
+use crate::raster::scan::{scan_triangle, Band, Deferred};
 use crate::raster::setup::{prepare, to_window, Needs, Prepared, ATTRIBUTES};
 use crate::refraction::Glass;
 use crate::supersample;
@@ -448,21 +448,29 @@ fn scan_band(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContex
     let (phong, tinted) = (PhongShader::<false, false>(ctx), PhongShader::<true, false>(ctx));
     let (textured, both) = (PhongShader::<false, true>(ctx), PhongShader::<true, true>(ctx));
     let (textured_flat, textured_gouraud) = (TexturedShader::<false>(ctx), TexturedShader::<true>(ctx));
+    // Plain Phong's lit pixels wait here; lit before any other triangle draws (scan.rs `Deferred`).
+    let mut queue = Deferred::new();
     for tri in in_band(bi, chunks, cancel) {
+        let plain_phong = matches!(tri.mode, ShadingMode::Phong | ShadingMode::Auto) && !tri.tinted && !tri.textured && !tri.transparent;
+        if !plain_phong {
+            queue.flush(&phong, band);
+        }
+        let q = &mut queue;
         match tri.mode {
             _ if tri.transparent => {}
-            ShadingMode::Flat if tri.textured => scan_triangle(tri, &textured_flat, band),
-            ShadingMode::Gouraud if tri.textured => scan_triangle(tri, &textured_gouraud, band),
-            ShadingMode::Flat => scan_triangle(tri, &FlatShader, band),
-            ShadingMode::Gouraud => scan_triangle(tri, &GouraudShader, band),
+            ShadingMode::Flat if tri.textured => scan_triangle(tri, &textured_flat, band, q),
+            ShadingMode::Gouraud if tri.textured => scan_triangle(tri, &textured_gouraud, band, q),
+            ShadingMode::Flat => scan_triangle(tri, &FlatShader, band, q),
+            ShadingMode::Gouraud => scan_triangle(tri, &GouraudShader, band, q),
             ShadingMode::Phong | ShadingMode::Auto => match (tri.tinted, tri.textured) {
-                (false, false) => scan_triangle(tri, &phong, band),
-                (true, false) => scan_triangle(tri, &tinted, band),
-                (false, true) => scan_triangle(tri, &textured, band),
-                (true, true) => scan_triangle(tri, &both, band),
+                (false, false) => scan_triangle(tri, &phong, band, q),
+                (true, false) => scan_triangle(tri, &tinted, band, q),
+                (false, true) => scan_triangle(tri, &textured, band, q),
+                (true, true) => scan_triangle(tri, &both, band, q),
             },
         }
     }
+    queue.flush(&phong, band);
 }
 
 /// `scan_band` compiled for AVX2: everything it calls is inlined into it.
@@ -489,7 +497,8 @@ fn scan_transparent<'a>(layers: &mut [(Band<'a>, Band<'a>)], chunks: &[ChunkWork
     layers.par_iter_mut().enumerate().for_each(|(bi, (back, front))| {
         for tri in in_band(bi, chunks, cancel).filter(|t| t.transparent) {
             let surface = Surface { tri, glass: (first_glass + tri.material as usize) as i64 };
-            scan_triangle(&surface, &NormalShader, if tri.setup.front { &mut *front } else { &mut *back });
+            // The normal shader shades at once: the queue stays empty.
+            scan_triangle(&surface, &NormalShader, if tri.setup.front { &mut *front } else { &mut *back }, &mut Deferred::new());
         }
     });
 }

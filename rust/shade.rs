@@ -303,15 +303,38 @@ pub fn pixel_normal(t: &Triangle, b: &[Lanes; 3]) -> V3<Lanes> {
     V3::select(usable, n.div(len2.sqrt()), V3::splat(t.face_normal))
 }
 
+/// The pixels' world positions, from their planes.
+#[inline(always)]
+fn pixel_position(px: &Pixels) -> V3<Lanes> {
+    V3 { x: px.attribute(0), y: px.attribute(1), z: px.attribute(2) }
+}
+
 impl<const TINTED: bool, const TEXTURED: bool> SpanShader<Triangle> for PhongShader<'_, TINTED, TEXTURED> {
     const WEIGHTS: bool = true;
+    /// Plain Phong (no tint, no texture) is lit from the walker's queue.
+    #[inline(always)]
+    fn deferred(&self, t: &Triangle, px: &Pixels) -> Option<(u32, V3<Lanes>, V3<Lanes>)> {
+        if !TINTED && !TEXTURED {
+            Some((t.material, pixel_position(px), pixel_normal(t, &px.b)))
+        } else {
+            None
+        }
+    }
+    #[inline(always)]
+    fn light_queued(&self, material: u32, p: V3<Lanes>, n: V3<Lanes>) -> (V3<Lanes>, V3<Lanes>) {
+        let c = self.0.light_points(material, p, n, None);
+        (c, c.clamp01())
+    }
     #[inline(always)]
     fn shade(&self, t: &Triangle, px: &Pixels) -> (V3<Lanes>, V3<Lanes>) {
-        let p = V3 { x: px.attribute(0), y: px.attribute(1), z: px.attribute(2) };
-        let mut tint = TINTED.then(|| mix(&t.a, &px.b));
+        let p = pixel_position(px);
+        let mut tint = if TINTED { Some(mix(&t.a, &px.b)) } else { None };
         if TEXTURED {
             let s = texel(self.0, t, px);
-            tint = Some(tint.map_or(s, |c| c * s));
+            tint = Some(match tint {
+                Some(c) => c * s,
+                None => s,
+            });
         }
         let c = self.0.light_points(t.material, p, pixel_normal(t, &px.b), tint);
         (c, c.clamp01())

@@ -75,6 +75,88 @@ pub trait SpanShader<T>: Sync {
     /// shaded and quantised once, not every span step.
     const UNIFORM: bool = false;
     fn shade(&self, tri: &T, px: &Pixels) -> (V3<Lanes>, V3<Lanes>);
+    /// Plain Phong: the material, points and unit normals that a step
+    /// lights, for the walker to queue and light eight at a time
+    /// (`Deferred`); None, the default: the step is shaded at once.
+    #[inline(always)]
+    fn deferred(&self, _tri: &T, _px: &Pixels) -> Option<(u32, V3<Lanes>, V3<Lanes>)> {
+        None
+    }
+    /// The colour, linear and clamped, of queued points. Only called for
+    /// points that `deferred` gave: a shader that gives none needs none.
+    #[inline(always)]
+    fn light_queued(&self, _material: u32, _p: V3<Lanes>, _n: V3<Lanes>) -> (V3<Lanes>, V3<Lanes>) {
+        (V3::splat(Vec3::ZERO), V3::splat(Vec3::ZERO))
+    }
+}
+
+/// Pixels that passed the depth test, waiting to be lit `LANES` at a time.
+/// Most of a Phong triangle's span steps carry two or three pixels of their
+/// eight lanes (a triangle of the bunny at 1080p is a few pixels a row), and
+/// the lighting costs the same however few: queued from step to step and
+/// triangle to triangle, every lighting call is full. Depth, ids,
+/// barycentrics and view depth are written when a pixel is queued, its
+/// colour when it is lit, in queue order, so that where a later triangle
+/// covers the same pixel its colour still lands last. The band's walk
+/// empties the queue before it draws a triangle that does not defer, and at its end.
+pub struct Deferred {
+    len: usize,
+    material: u32,
+    index: [usize; LANES],
+    p: V3<Lanes>,
+    n: V3<Lanes>,
+}
+
+impl Default for Deferred {
+    fn default() -> Deferred {
+        Deferred::new()
+    }
+}
+
+impl Deferred {
+    pub fn new() -> Deferred {
+        let zero = V3::splat(Vec3::ZERO);
+        Deferred { len: 0, material: 0, index: [0; LANES], p: zero, n: zero }
+    }
+
+    /// Light what is queued with `shader` (the one that deferred it) and write its colour.
+    #[inline(always)]
+    pub fn flush<T, S: SpanShader<T>>(&mut self, shader: &S, band: &mut Band) {
+        if self.len == 0 {
+            return;
+        }
+        let (linear, clamped) = shader.light_queued(self.material, self.p, self.n);
+        let [r, g, b] = [quantise_lanes(clamped.x), quantise_lanes(clamped.y), quantise_lanes(clamped.z)];
+        for (k, &i) in self.index[..self.len].iter().enumerate() {
+            band.rgb[3 * i..3 * i + 3].copy_from_slice(&[r[k], g[k], b[k]]);
+            if let Some(l) = band.linear.as_deref_mut() {
+                l[3 * i..3 * i + 3].copy_from_slice(&[linear.x.0[k], linear.y.0[k], linear.z.0[k]]);
+            }
+            if let Some(c) = band.colour.as_deref_mut() {
+                c[3 * i..3 * i + 3].copy_from_slice(&[clamped.x.0[k], clamped.y.0[k], clamped.z.0[k]]);
+            }
+        }
+        self.len = 0;
+    }
+
+    /// Queue the lanes set in `passed` of the step at pixel `i`, lighting whenever eight wait.
+    #[inline(always)]
+    fn push<T, S: SpanShader<T>>(&mut self, shader: &S, band: &mut Band, i: usize, passed: u32, (material, p, n): (u32, V3<Lanes>, V3<Lanes>)) {
+        if self.len > 0 && self.material != material {
+            self.flush(shader, band);
+        }
+        self.material = material;
+        for k in set_lanes(passed) {
+            let j = self.len;
+            self.index[j] = i + k;
+            (self.p.x.0[j], self.p.y.0[j], self.p.z.0[j]) = (p.x.0[k], p.y.0[k], p.z.0[k]);
+            (self.n.x.0[j], self.n.y.0[j], self.n.z.0[j]) = (n.x.0[k], n.y.0[k], n.z.0[k]);
+            self.len += 1;
+            if self.len == LANES {
+                self.flush(shader, band);
+            }
+        }
+    }
 }
 
 /// Up to `LANES` adjacent pixels of one row: their offsets from the planes'
@@ -159,7 +241,7 @@ fn shade_step<T, S: SpanShader<T>>(tri: &T, shader: &S, px: &Pixels) -> (V3<Lane
 /// depth first (the test before any shading), then the shader on the steps
 /// where some pixel passed.
 #[inline(always)]
-pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mut Band) {
+pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mut Band, queue: &mut Deferred) {
     let s = tri.setup();
     let first = (s.coverage.first_row as usize).max(band.y0);
     let last = (s.coverage.last_row as usize).min(band.y0 + band.rows - 1);
@@ -209,21 +291,29 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
                 (zero, [zero; 3])
             };
             let px = Pixels { setup: s, fx, fy, inv_q, b };
-            let (linear, [r, g, bl], clamped) = match uniform {
-                Some(u) => u,
-                None => shade_step(tri, shader, &px),
+            // The colour now, or (deferred) when the queue is lit.
+            let shaded = match (uniform, shader.deferred(tri, &px)) {
+                (Some(u), _) => Some(u),
+                (None, Some(queued)) => {
+                    queue.push(shader, band, i, passed, queued);
+                    None
+                }
+                (None, None) => Some(shade_step(tri, shader, &px)),
             };
-            for k in set_lanes(passed) {
-                let i = i + k;
-                band.rgb[3 * i..3 * i + 3].copy_from_slice(&[r[k], g[k], bl[k]]);
+            if let Some((_, [r, g, bl], _)) = shaded {
+                for k in set_lanes(passed) {
+                    let i = i + k;
+                    band.rgb[3 * i..3 * i + 3].copy_from_slice(&[r[k], g[k], bl[k]]);
+                }
             }
             if !extras {
                 continue;
             }
-            let view_depth = band.depth.is_some().then(|| px.attribute(VIEW_DEPTH));
+            // `if`s here and in the shaders, not `bool::then`: a closure may stay out of line, outside the AVX2 loop.
+            let view_depth = if band.depth.is_some() { Some(px.attribute(VIEW_DEPTH)) } else { None };
             for k in set_lanes(passed) {
                 let i = i + k;
-                if let Some(l) = band.linear.as_deref_mut() {
+                if let (Some(l), Some((linear, _, _))) = (band.linear.as_deref_mut(), shaded) {
                     l[3 * i..3 * i + 3].copy_from_slice(&[linear.x.0[k], linear.y.0[k], linear.z.0[k]]);
                 }
                 if let (Some(d), Some(v)) = (band.depth.as_deref_mut(), view_depth) {
@@ -235,7 +325,7 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
                 if let Some(out) = band.bary.as_deref_mut() {
                     out[3 * i..3 * i + 3].copy_from_slice(&[b[0].0[k], b[1].0[k], b[2].0[k]]);
                 }
-                if let Some(c) = band.colour.as_deref_mut() {
+                if let (Some(c), Some((_, _, clamped))) = (band.colour.as_deref_mut(), shaded) {
                     c[3 * i..3 * i + 3].copy_from_slice(&[clamped.x.0[k], clamped.y.0[k], clamped.z.0[k]]);
                 }
             }
