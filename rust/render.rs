@@ -814,6 +814,47 @@ mod tests {
     }
 
     #[test]
+    fn queued_phong_pixels_land_in_drawing_order() {
+        // A far quad, then a near one over part of it, in one mesh: the near quad's
+        // pixels are queued after the far one's (or, with a second material, the
+        // queue is lit in between), so where they overlap the near quad must win,
+        // exactly as drawn alone. And the same with the near quad flat (not queued).
+        // Large quads, and quads of a few pixels (both in one queue of eight).
+        for size in [1.0f32, 0.08] {
+            let quad = |z: f32, x0: f32| [Vec3::new(x0, -size, z), Vec3::new(x0 + 1.5 * size, -size, z), Vec3::new(x0 + 1.5 * size, size, z), Vec3::new(x0, size, z)];
+            let (far, near) = (quad(-0.5, -1.2 * size), quad(0.5, -0.4 * size));
+            let faces = |o: u32| [[o, o + 1, o + 2], [o, o + 2, o + 3]];
+            let both = |materials: Vec<u32>| {
+                let p = far.iter().chain(&near).copied().collect();
+                Mesh::new(p, faces(0).into_iter().chain(faces(4)).collect(), Some(vec![Vec3::Z; 8]), None).unwrap().with_materials(
+                    vec![Material::new("a", Vec3::splat(0.1), Vec3::new(0.8, 0.3, 0.2), Vec3::splat(0.5), Vec3::ZERO, 20.0).unwrap(), Material::new("b", Vec3::splat(0.1), Vec3::new(0.2, 0.4, 0.9), Vec3::splat(0.5), Vec3::ZERO, 40.0).unwrap()],
+                    materials,
+                ).unwrap()
+            };
+            let alone = |materials: Vec<u32>| {
+                Mesh::new(near.to_vec(), faces(0).to_vec(), Some(vec![Vec3::Z; 4]), None).unwrap().with_materials(both(vec![0; 4]).materials.clone(), materials).unwrap()
+            };
+            let colours = LightColours { ambient: Vec3::ZERO, diffuse: Vec3::ONE, specular: Vec3::ONE };
+            let cam = camera(DVec3::new(0.0, 0.0, 4.0), DVec3::ZERO, 50.0, 0.1);
+            let draw = |mesh: Mesh, shading| {
+                let mut scene = Scene { items: vec![SceneItem { mesh: Arc::new(mesh), material: None, transform: Transform::IDENTITY }], ..Default::default() };
+                scene.lights.push(Light::point(Vec3::new(1.0, 2.0, 3.0), crate::light::Attenuation::NONE, None, colours).unwrap());
+                render(&scene, &cam, &RenderSettings { width: 96, height: 64, shading, linear: true, depth: true, ..Default::default() }, &AtomicBool::new(false)).unwrap()
+            };
+            for (materials, shading) in [(vec![0, 0, 0, 0], ShadingMode::Phong), (vec![0, 0, 1, 1], ShadingMode::Phong), (vec![0, 0, 1, 1], ShadingMode::Flat)] {
+                let (whole, front) = (draw(both(materials.clone()), shading), draw(alone(materials[2..].to_vec()), shading));
+                let depth = front.depth.as_ref().unwrap();
+                let covered: Vec<usize> = (0..depth.len()).filter(|&i| depth[i].is_finite()).collect();
+                assert!(covered.len() > if size < 0.1 { 4 } else { 500 }, "{}", covered.len());
+                for &i in &covered {
+                    assert_eq!(whole.rgb[3 * i..3 * i + 3], front.rgb[3 * i..3 * i + 3], "{materials:?} {shading:?} pixel {i}");
+                    assert_eq!(whole.linear.as_ref().unwrap()[3 * i..3 * i + 3], front.linear.as_ref().unwrap()[3 * i..3 * i + 3]);
+                }
+            }
+        }
+    }
+
+    #[test]
     fn culling_the_hidden_back_faces_of_a_closed_mesh_changes_no_pixel() {
         // The same torus, alone (closed: its back faces are culled) and with one
         // more triangle behind the camera (open: they are drawn and depth-tested).
