@@ -26,12 +26,25 @@ pub struct WindowVertex {
 /// `x_w = (x/w + 1) (W/2)`, `y_w = (1 - y/w) (H/2)`, `X = floor(256 x_w + 1/2)`.
 #[inline]
 pub fn to_window(c: DVec4, width: f64, height: f64) -> WindowVertex {
-    let snap = |v: f64| (v * SUBPIXEL as f64 + 0.5).floor() as i64;
+    let snap = |v: f64| floor_to_int(v * SUBPIXEL as f64 + 0.5);
     WindowVertex {
         x: snap((c.x / c.w + 1.0) * (0.5 * width)),
         y: snap((1.0 - c.y / c.w) * (0.5 * height)),
         z: c.z / c.w,
         inv_w: 1.0 / c.w,
+    }
+}
+
+/// `x.floor() as i64` without a call to libm's `floor` (the x86-64
+/// baseline has no rounding instruction): truncate, then step down where
+/// that rounded up. The same for every input, NaN and infinities included.
+#[inline(always)]
+fn floor_to_int(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) > x {
+        t.saturating_sub(1)
+    } else {
+        t
     }
 }
 
@@ -555,6 +568,18 @@ mod tests {
             for (i, c) in count.iter().enumerate() {
                 assert_eq!(*c, 1, "jitter {jitter}: pixel ({}, {}) covered {c} times", i as i32 % w, i as i32 / w);
             }
+        }
+    }
+
+    #[test]
+    fn floor_to_int_is_floor() {
+        for x in [0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.75, -2.75, 1e15 + 0.5, -1e15 - 0.5, 4.5e18, -4.5e18, f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300] {
+            assert_eq!(floor_to_int(x), x.floor() as i64, "{x}");
+        }
+        let mut r = Rng(0x243f6a8885a308d3);
+        for _ in 0..10000 {
+            let x = (r.next() - 0.5) * 1e7;
+            assert_eq!(floor_to_int(x), x.floor() as i64, "{x}");
         }
     }
 
