@@ -5,7 +5,8 @@ For each mesh and cell (512x512 Phong; 1920x1080 flat, Gouraud, Phong) it
 times ``Scene.render`` from Python up to the NumPy array in hand, and
 llvmpipe (``raster.peers``: moderngl over headless EGL, GLSL implementing
 SPEC.md, readback into NumPy included) with ``LP_NUM_THREADS`` equal to
-raster's thread count; median of warm runs each, and the ratio llvmpipe /
+raster's thread count; median of warm runs each (the two interleaved run by
+run, so that a shared machine's drift falls on both), and the ratio llvmpipe /
 raster (above 1: raster is faster). Where Mesa is missing the llvmpipe
 columns say why and the rest still runs.
 
@@ -39,7 +40,7 @@ from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import REPO, cpu_model, git_revision, key_light, load_average, mem_total, timed, usable_cores  # noqa: E402
+from common import REPO, cpu_model, git_revision, key_light, load_average, mem_total, timed, timed_each, usable_cores  # noqa: E402
 
 MODELS = REPO.parent / "shared" / "models"
 MESHES = [
@@ -91,13 +92,17 @@ def measure(threads: int, warmup: int, runs: int, peers: bool) -> Dict[str, Any]
             scene = raster.Scene(lights=[key_light(camera)])
             scene.add(mesh)
             cell = {"size": [w, h], "shading": shading}
-            cell["raster_ms"] = median_ms(lambda: np.asarray(scene.render(camera, w, h, shading=shading, threads=threads)), warmup, runs)
+            ours_fn = lambda: np.asarray(scene.render(camera, w, h, shading=shading, threads=threads))  # noqa: E731
             # Where raster culls the back faces no one can see (a closed mesh), llvmpipe culls them too.
             cull = bool(scene.render(camera, w, h, shading=shading, threads=threads, dry_run=True).report[0]["hidden_back_faces_culled"])
             cell["culled"] = cull
-            if gl is not None:
+            if gl is None:
+                cell["raster_ms"] = median_ms(ours_fn, warmup, runs)
+            else:
                 glscene = gl.scene(scene)
-                cell["gl_ms"] = median_ms(lambda: glscene.render(camera, w, h, shading=shading, cull_back_faces=cull), warmup, runs)
+                # Interleaved, so that the machine's drift falls on both alike.
+                ours_t, gl_t = timed_each([ours_fn, lambda: glscene.render(camera, w, h, shading=shading, cull_back_faces=cull)], warmup, runs)
+                cell["raster_ms"], cell["gl_ms"] = statistics.median(ours_t), statistics.median(gl_t)
                 ours, theirs = scene.render(camera, w, h, shading=shading, threads=threads).rgb, glscene.render(camera, w, h, shading=shading, cull_back_faces=cull).rgb
                 cell["max_levels_vs_gl"] = int(np.abs(ours.astype(int) - theirs.astype(int)).max())
                 cell["within_one_vs_gl"] = float((np.abs(ours.astype(int) - theirs.astype(int)) <= 1).mean())
@@ -179,7 +184,7 @@ def report(args: argparse.Namespace, data: Dict[str, Any], isa: Dict[str, Dict[s
         f"- OS: {platform.platform()}; Python {platform.python_version()}",
         f"- raster: git {git_revision()}",
         f"- llvmpipe: {data['gl'] or 'not measured: ' + str(data['gl_why'])}",
-        f"- Threads: raster `threads={t}`, llvmpipe `LP_NUM_THREADS={t}`; median of {args.runs} warm runs after {args.warmup} warm-up(s)",
+        f"- Threads: raster `threads={t}`, llvmpipe `LP_NUM_THREADS={t}`; median of {args.runs} warm runs after {args.warmup} warm-up(s), raster's and llvmpipe's interleaved",
         f"- Started {started}; load average before {load_before}, after {load_average()}",
         "",
         "## Milliseconds per frame, and llvmpipe / raster (above 1: raster is faster; issue 6 asks for 3)",

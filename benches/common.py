@@ -9,7 +9,7 @@ import os
 import subprocess
 import time
 from pathlib import Path
-from typing import Any, Callable, List
+from typing import Any, Callable, List, Sequence
 
 from raster.bench import cpu_model  # noqa: F401 (re-exported for the scripts)
 
@@ -54,17 +54,25 @@ def git_revision() -> str:
 
 def timed(fn: Callable[[], Any], warmup: int, runs: int) -> List[float]:
     """Call ``fn`` ``warmup`` times untimed, then ``runs`` times; ms per call."""
+    return timed_each([fn], warmup, runs)[0]
+
+
+def timed_each(fns: Sequence[Callable[[], Any]], warmup: int, runs: int) -> List[List[float]]:
+    """``timed`` for several functions, their runs interleaved (a, b, a, b, ...),
+    so that a shared machine's drift in speed falls on all of them alike."""
     for _ in range(warmup):
-        fn()
+        for fn in fns:
+            fn()
     gc.collect()
     was_enabled = gc.isenabled()
     gc.disable()
     try:
-        times = []
+        times: List[List[float]] = [[] for _ in fns]
         for _ in range(runs):
-            t0 = time.perf_counter_ns()
-            fn()
-            times.append((time.perf_counter_ns() - t0) / 1e6)
+            for fn, out in zip(fns, times):
+                t0 = time.perf_counter_ns()
+                fn()
+                out.append((time.perf_counter_ns() - t0) / 1e6)
     finally:
         if was_enabled:
             gc.enable()
