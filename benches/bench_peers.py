@@ -70,12 +70,11 @@ def measure(threads: int, warmup: int, runs: int, peers: bool) -> Dict[str, Any]
     """Every timing of this process: raster's cells, llvmpipe's, the floors."""
     import numpy as np
     import raster
+    import raster.peers  # numpy only: moderngl is imported when llvmpipe starts
 
     gl, gl_why = None, None
     if peers:
         try:
-            import raster.peers
-
             gl = raster.peers.llvmpipe(threads)
         except Exception as e:  # PeerUnavailable, or a broken Mesa install
             gl_why = str(e)
@@ -94,7 +93,7 @@ def measure(threads: int, warmup: int, runs: int, peers: bool) -> Dict[str, Any]
             cell = {"size": [w, h], "shading": shading}
             ours_fn = lambda: np.asarray(scene.render(camera, w, h, shading=shading, threads=threads))  # noqa: E731
             # Where raster culls the back faces no one can see (a closed mesh), llvmpipe culls them too.
-            cull = bool(scene.render(camera, w, h, shading=shading, threads=threads, dry_run=True).report[0]["hidden_back_faces_culled"])
+            cull = raster.peers.hidden_back_faces_culled(scene, camera, w, h)
             cell["culled"] = cull
             if gl is None:
                 cell["raster_ms"] = median_ms(ours_fn, warmup, runs)

@@ -105,7 +105,11 @@ def test_llvmpipe_face_culling_draws_the_same_closed_sphere(gl):
     hidden back faces by itself: the same image, but at the few silhouette pixels
     where a back and a front face tie in GL's 24-bit depth (at most 0.2% of them)."""
     scene, camera = sphere_scene(), raster.Camera.perspective((0.5, 0.9, 3.6), fov=40.0, near=0.5, far=20.0)
-    assert scene.render(camera, 160, 120, dry_run=True).report[0]["hidden_back_faces_culled"]
+    assert peers.hidden_back_faces_culled(scene, camera, 160, 120)
+    opened = raster.Scene(lights=scene.lights)
+    sphere = scene.meshes[0][0]
+    opened.add(raster.Mesh(sphere.positions, sphere.indices[1:]))
+    assert not peers.hidden_back_faces_culled(opened, camera, 160, 120)
     glscene = gl.scene(scene)
     try:
         for shading in ("flat", "gouraud", "phong"):

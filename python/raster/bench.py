@@ -398,11 +398,15 @@ def measure_raster(scene, camera, size: Resolution, shading: str, specular: str,
 def measure_gl(gl_scene, camera, size: Resolution, shading: str, specular: str, runs: int, truth: Optional[np.ndarray]) -> Tuple[Timing, Optional[Errors]]:
     """llvmpipe's time per 8-bit frame read back into NumPy and, given the truth,
     its errors (a float render for the linear colours, warming up too)."""
+    from .peers import hidden_back_faces_culled
+
     w, h = size
+    # Where raster culls the back faces no one can see, llvmpipe culls them too.
+    cull = hidden_back_faces_culled(gl_scene.scene, camera, w, h)
     if truth is not None:
-        linear = gl_scene.render(camera, w, h, shading, specular, linear=True)
-    gl_scene.render(camera, w, h, shading, specular)
-    timing, last = time_frames(lambda: gl_scene.render(camera, w, h, shading, specular), runs)
+        linear = gl_scene.render(camera, w, h, shading, specular, linear=True, cull_back_faces=cull)
+    gl_scene.render(camera, w, h, shading, specular, cull_back_faces=cull)
+    timing, last = time_frames(lambda: gl_scene.render(camera, w, h, shading, specular, cull_back_faces=cull), runs)
     errors = None if truth is None else error_stats(linear.linear, last.rgb, linear.covered, truth)
     return timing, errors
 

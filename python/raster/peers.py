@@ -219,6 +219,12 @@ def mesh_material(mesh: _raster.Mesh, override: Optional[_raster.Material]) -> _
     return materials[0] if materials else _raster.Material()
 
 
+def hidden_back_faces_culled(scene: _raster.Scene, camera: _raster.Camera, width: int, height: int) -> bool:
+    """Whether raster culls every mesh's back faces by itself there (closed meshes seen
+    from outside: none can be seen), so that a peer drawing the same image culls them too."""
+    return all(r["hidden_back_faces_culled"] for r in scene.render(camera, width, height, dry_run=True).report)
+
+
 class GLScene:
     """A raster.Scene uploaded to the GL context once (vertex and index buffers);
     :meth:`render` then draws it with any camera, size and shading mode."""
