@@ -26,10 +26,11 @@ pub const PARALLEL_MIN: usize = 4096;
 
 /// Vertex arrays kept from one render for the next: a mesh of 300k
 /// vertices would otherwise fault in 12 MB of fresh pages every frame.
-/// At most `SPARE_SETS` sets, of at most `SPARE_VERTICES` vertices each.
+/// At most `SPARE_SETS` sets, of at most `SPARE_VERTICES` vertices each
+/// (about 100 bytes a vertex: at most 100 MB held between renders).
 static SPARE: Mutex<Vec<Vertices>> = Mutex::new(Vec::new());
-const SPARE_SETS: usize = 4;
-const SPARE_VERTICES: usize = 1 << 20;
+const SPARE_SETS: usize = 2;
+const SPARE_VERTICES: usize = 1 << 19;
 
 /// Hand `vs`'s arrays back for a later `transform` to fill.
 pub fn recycle(vs: Vertices) {
