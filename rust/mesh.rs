@@ -198,6 +198,10 @@ fn bounds(positions: &[Vec3], indices: &[[u32; 3]]) -> (Vec3, Vec3) {
 
 /// `Mesh::is_closed` for any positions and triangles.
 fn closed_surface(positions: &[Vec3], indices: &[[u32; 3]]) -> bool {
+    // The edge keys below hold two ids in 63 bits; beyond that, say 'not closed' (draw everything).
+    if positions.len() >= 1 << 31 {
+        return false;
+    }
     // One id per distinct position (bit for bit): sort the vertices by position.
     let key = |p: Vec3| p.to_array().map(f32::to_bits);
     let mut order: Vec<u32> = (0..positions.len() as u32).collect();
