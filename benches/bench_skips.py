@@ -43,16 +43,15 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import gc
 import os
 import platform
 import statistics
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Tuple
 
-from common import cpu_model, git_revision, key_light, load_average, mem_total, usable_cores
+from common import cpu_model, git_revision, key_light, load_average, mem_total, timed_each, usable_cores
 
 import numpy as np
 
@@ -73,28 +72,6 @@ MODELS = REPO.parent / "shared" / "models"
 # --------------------------------------------------------------------------
 
 Render = Callable[[], Any]
-
-
-def time_group(configs: Sequence[Render], warmup: int, runs: int) -> List[List[float]]:
-    """Milliseconds per call of each config, interleaved: each round calls
-    every config once, in turn, after `warmup` untimed rounds."""
-    for _ in range(warmup):
-        for fn in configs:
-            fn()
-    gc.collect()
-    enabled = gc.isenabled()
-    gc.disable()
-    times: List[List[float]] = [[] for _ in configs]
-    try:
-        for _ in range(runs):
-            for k, fn in enumerate(configs):
-                t0 = time.perf_counter_ns()
-                fn()
-                times[k].append((time.perf_counter_ns() - t0) / 1e6)
-    finally:
-        if enabled:
-            gc.enable()
-    return times
 
 
 def fmt_ms(times: List[float]) -> str:
@@ -160,7 +137,7 @@ class Bench:
     def group(self, section: str, scene_text: str, configs: List[Tuple[str, Render]], pairs: List[Tuple[int, int, str]]) -> None:
         """Time `configs` interleaved; one row per (with, without, expectation) pair."""
         print(f"{section}: {', '.join(label for label, _ in configs)}", file=sys.stderr, flush=True)
-        times = time_group([fn for _, fn in configs], self.warmup, self.runs)
+        times = timed_each([fn for _, fn in configs], self.warmup, self.runs)
         for a, b, expect in pairs:
             self.rows.append(
                 {
