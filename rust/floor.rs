@@ -9,7 +9,7 @@
 use crate::lanes::{Lanes, LANES, V3};
 use crate::light::Material;
 use crate::lighting::{shade, Lights, SpecularModel, Viewer};
-use crate::raster::scan::quantise_lanes;
+use crate::raster::scan::{quantise_lanes, rgb_bytes};
 use crate::render::{thread_pool, Isa};
 use crate::error::Result;
 use rayon::prelude::*;
@@ -50,9 +50,9 @@ fn pass(inputs: &ShadeInputs, m: &Material, lights: &Lights, model: SpecularMode
         let p = V3 { x: Lanes(p[0]), y: Lanes(p[1]), z: Lanes(p[2]) };
         let n = V3 { x: Lanes(n[0]), y: Lanes(n[1]), z: Lanes(n[2]) };
         let c = shade(m, lights, model, p, n, viewer.at_points(p), None).clamp01();
-        let (r, g, b) = (quantise_lanes(c.x), quantise_lanes(c.y), quantise_lanes(c.z));
+        let levels = [quantise_lanes(c.x), quantise_lanes(c.y), quantise_lanes(c.z)];
         for l in 0..LANES {
-            out[3 * l..3 * l + 3].copy_from_slice(&[r[l], g[l], b[l]]);
+            out[3 * l..3 * l + 3].copy_from_slice(&rgb_bytes(&levels, l));
         }
     }
 }

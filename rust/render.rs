@@ -427,6 +427,24 @@ impl Isa {
     }
 }
 
+/// How many triangles ahead of the one drawn a band's walk asks for the
+/// set-up triangle to be brought into cache.
+const PREFETCH_AHEAD: usize = 4;
+
+/// Ask for `value`'s cache lines ahead of its use: a band reads its set-up
+/// triangles by index, a pattern the hardware prefetcher does not follow.
+#[inline(always)]
+fn prefetch<T>(value: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let p = value as *const T as *const i8;
+        for line in (0..std::mem::size_of::<T>()).step_by(64) {
+            // SAFETY: a prefetch of addresses within `value`; it reads nothing.
+            unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.add(line)) };
+        }
+    }
+}
+
 /// Each triangle binned to band `bi`, in submission order, until `cancel` is
 /// set (looked at every `CANCEL_EVERY` triangles). An iterator, not a
 /// callback, so that the loop body stays inside `scan_band_avx2` and is
@@ -435,7 +453,15 @@ impl Isa {
 fn in_band<'c>(bi: usize, chunks: &'c [ChunkWork], cancel: &'c AtomicBool) -> impl Iterator<Item = &'c Triangle> + 'c {
     chunks
         .iter()
-        .flat_map(move |work| work.bins[bi].iter().map(move |&t| &work.tris[t as usize]))
+        .flat_map(move |work| {
+            let bin = &work.bins[bi];
+            bin.iter().enumerate().map(move |(j, &t)| {
+                if let Some(&ahead) = bin.get(j + PREFETCH_AHEAD) {
+                    prefetch(&work.tris[ahead as usize]);
+                }
+                &work.tris[t as usize]
+            })
+        })
         .enumerate()
         .take_while(move |(k, _)| k % CANCEL_EVERY != 0 || !cancel.load(Ordering::Relaxed))
         .map(|(_, tri)| tri)

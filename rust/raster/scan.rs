@@ -126,9 +126,9 @@ impl Deferred {
             return;
         }
         let (linear, clamped) = shader.light_queued(self.material, self.p, self.n);
-        let [r, g, b] = [quantise_lanes(clamped.x), quantise_lanes(clamped.y), quantise_lanes(clamped.z)];
+        let levels = [quantise_lanes(clamped.x), quantise_lanes(clamped.y), quantise_lanes(clamped.z)];
         for (k, &i) in self.index[..self.len].iter().enumerate() {
-            band.rgb[3 * i..3 * i + 3].copy_from_slice(&[r[k], g[k], b[k]]);
+            band.rgb[3 * i..3 * i + 3].copy_from_slice(&rgb_bytes(&levels, k));
             if let Some(l) = band.linear.as_deref_mut() {
                 l[3 * i..3 * i + 3].copy_from_slice(&[linear.x.0[k], linear.y.0[k], linear.z.0[k]]);
             }
@@ -192,27 +192,32 @@ pub fn quantise(c: f32) -> u8 {
 }
 
 /// `quantise` of each lane, computed as vector code: the clamp leaves
-/// [0.5, 255.5], where the unchecked conversion is exact truncation.
+/// [0.5, 255.5], where the unchecked conversion is exact truncation. The
+/// levels stay 32-bit lanes (one vector conversion): narrowed to bytes as
+/// they are written, one pixel at a time.
 #[inline(always)]
-pub fn quantise_lanes(c: Lanes) -> [u8; LANES] {
+pub fn quantise_lanes(c: Lanes) -> [u32; LANES] {
     let v = (c.max(Lanes::splat(0.0)).min(Lanes::splat(1.0)) * Lanes::splat(255.0) + Lanes::splat(0.5)).0;
-    let mut q = [0u8; LANES];
-    for k in 0..LANES {
-        // SAFETY: v[k] is finite and in [0.5, 255.5] (max/min map NaN to 0).
-        q[k] = unsafe { v[k].to_int_unchecked::<i32>() } as u8;
-    }
-    q
+    // SAFETY: every v[k] is finite and in [0.5, 255.5] (max/min map NaN to 0).
+    std::array::from_fn(|k| unsafe { v[k].to_int_unchecked::<i32>() } as u32)
 }
 
-/// The first `n` values of `buf` as lanes, the rest `fill`. Where `buf`
-/// holds `LANES` values, all are loaded at once (past the span's end they
-/// are the row's next pixels, or the next row's) and the lanes from `n` on
-/// are then replaced: a load and a blend, with no branch per lane.
+/// The bytes of pixel `k` of a step's quantised levels.
 #[inline(always)]
-fn load(buf: &[f32], n: usize, fill: f32) -> Lanes {
+pub fn rgb_bytes(levels: &[[u32; LANES]; 3], k: usize) -> [u8; 3] {
+    [levels[0][k] as u8, levels[1][k] as u8, levels[2][k] as u8]
+}
+
+/// The lanes of `buf` set in `valid`, the others `fill`. Where `buf` holds
+/// `LANES` values, all are loaded at once (outside the step's pixels they are
+/// the row's others, or the next row's) and the lanes not valid are then
+/// replaced: a load and a blend, with no branch per lane.
+#[inline(always)]
+fn load(buf: &[f32], valid: Mask, fill: f32) -> Lanes {
     match buf.get(..LANES) {
-        Some(full) => Lanes::select(Mask::first(n), Lanes::from_fn(|k| full[k]), Lanes::splat(fill)),
-        None => Lanes::from_fn(|k| if k < n { buf[k] } else { fill }),
+        Some(full) => Lanes::select(valid, Lanes::from_fn(|k| full[k]), Lanes::splat(fill)),
+        // Valid lanes lie within the buffer: only lanes past its end are missing.
+        None => Lanes::from_fn(|k| if valid.0[k] != 0 { buf[k] } else { fill }),
     }
 }
 
@@ -228,16 +233,29 @@ fn set_lanes(mut bits: u32) -> impl Iterator<Item = usize> {
     })
 }
 
-/// A step's linear colour, its quantised bytes and the clamped colour. A
-/// function, not a closure, so that it is inlined into the span loop (and
-/// compiled for its instruction set) however many shaders share that loop.
+/// A step's linear colour (where `linear`; zero otherwise, and not
+/// computed), its quantised levels and the clamped colour. A function, not
+/// a closure, so that it is inlined into the span loop (and compiled for
+/// its instruction set) however many shaders share that loop.
 #[inline(always)]
-fn shade_step<T, S: SpanShader<T>>(tri: &T, shader: &S, px: &Pixels) -> (V3<Lanes>, [[u8; LANES]; 3], V3<Lanes>) {
-    let (linear, clamped) = shader.shade(tri, px);
+fn shade_step<T, S: SpanShader<T>>(tri: &T, shader: &S, px: &Pixels, linear: bool) -> (V3<Lanes>, [[u32; LANES]; 3], V3<Lanes>) {
+    // Inlined, the linear colour that is dropped is never computed (Gouraud's second mix).
+    let (linear, clamped) = if linear { shader.shade(tri, px) } else { (V3::splat(Vec3::ZERO), shader.shade(tri, px).1) };
     (linear, [quantise_lanes(clamped.x), quantise_lanes(clamped.y), quantise_lanes(clamped.z)], clamped)
 }
 
-/// Rasterise one triangle into the band, `LANES` pixels of a span at a time:
+/// What a triangle's steps share: decided once a triangle.
+struct StepInputs<U> {
+    need_q: bool,
+    want_linear: bool,
+    /// Outputs beyond colour and depth test.
+    extras: bool,
+    /// Flat's one colour.
+    uniform: Option<U>,
+}
+
+/// Rasterise one triangle into the band, `LANES` pixels of a span at a time
+/// (a narrow triangle: its columns, one step a row, `Coverage::lanes`):
 /// depth first (the test before any shading), then the shader on the steps
 /// where some pixel passed.
 #[inline(always)]
@@ -245,90 +263,109 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
     let s = tri.setup();
     let first = (s.coverage.first_row as usize).max(band.y0);
     let last = (s.coverage.last_row as usize).min(band.y0 + band.rows - 1);
-    let [ox, oy] = s.origin;
     if first > last {
         return;
     }
-    let need_q = S::WEIGHTS || band.depth.is_some() || band.bary.is_some();
-    // Outputs beyond colour and depth test, decided once a triangle.
-    let extras = band.linear.is_some() || band.depth.is_some() || band.ids.is_some() || band.bary.is_some() || band.colour.is_some();
+    let want_linear = band.linear.is_some();
     let zero = Lanes::splat(0.0);
-    let uniform = if S::UNIFORM { Some(shade_step(tri, shader, &Pixels { setup: s, fx: zero, fy: 0.0, inv_q: zero, b: [zero; 3] })) } else { None };
+    let inputs = StepInputs {
+        need_q: S::WEIGHTS || band.depth.is_some() || band.bary.is_some(),
+        want_linear,
+        extras: want_linear || band.depth.is_some() || band.ids.is_some() || band.bary.is_some() || band.colour.is_some(),
+        uniform: if S::UNIFORM { Some(shade_step(tri, shader, &Pixels { setup: s, fx: zero, fy: 0.0, inv_q: zero, b: [zero; 3] }, true)) } else { None },
+    };
+    if let Some((x, mut rows)) = s.coverage.lanes(first as i32) {
+        for y in first..=last {
+            let valid = rows.next_row();
+            if valid.bits() != 0 {
+                step(tri, shader, band, queue, &inputs, (y - band.y0) * band.width + x as usize, x as usize, y, valid);
+            }
+        }
+        return;
+    }
     let mut walk = s.coverage.walk(first as i32);
     for y in first..=last {
         let (x0, x1) = walk.next_span();
-        let fy = y as f32 + 0.5 - oy;
         let row = (y - band.y0) * band.width;
         for x in (x0 as usize..x1 as usize).step_by(LANES) {
-            let n = (x1 as usize - x).min(LANES);
-            let i = row + x;
-            // (x + k) as f32, with one integer conversion a step (integers
-            // below 2^24 add exactly), then the same roundings as `Plane::at`'s callers.
-            let x_f = x as i32 as f32;
-            let fx = Lanes::from_fn(|k| (x_f + k as f32) + 0.5 - ox);
-            let z = s.z.at_lanes(fx, fy);
-            // The `less` test, written so that a NaN depth fails it too;
-            // lanes past the span compare against -inf and fail.
-            let pass = z.lt(load(&band.zbuf[i..], n, f32::NEG_INFINITY));
-            let passed = pass.bits();
-            if passed == 0 {
-                continue;
-            }
-            // Depth written as one vector store where the buffer holds a whole step
-            // (the other lanes keep their values): a later step's vector load
-            // over these pixels then never waits on eight narrow stores.
-            match band.zbuf.get_mut(i..i + LANES) {
-                Some(out) => {
-                    let kept = Lanes::from_fn(|k| out[k]);
-                    out.copy_from_slice(&Lanes::select(pass, z, kept).0);
-                }
-                None => set_lanes(passed).for_each(|k| band.zbuf[i + k] = z.0[k]),
-            }
-            let (inv_q, b) = if need_q {
-                let inv_q = Lanes::splat(1.0) / s.q.at_lanes(fx, fy);
-                (inv_q, [s.u[0].at_lanes(fx, fy) * inv_q, s.u[1].at_lanes(fx, fy) * inv_q, s.u[2].at_lanes(fx, fy) * inv_q])
-            } else {
-                (zero, [zero; 3])
-            };
-            let px = Pixels { setup: s, fx, fy, inv_q, b };
-            // The colour now, or (deferred) when the queue is lit.
-            let shaded = match (uniform, shader.deferred(tri, &px)) {
-                (Some(u), _) => Some(u),
-                (None, Some(queued)) => {
-                    queue.push(shader, band, i, passed, queued);
-                    None
-                }
-                (None, None) => Some(shade_step(tri, shader, &px)),
-            };
-            if let Some((_, [r, g, bl], _)) = shaded {
-                for k in set_lanes(passed) {
-                    let i = i + k;
-                    band.rgb[3 * i..3 * i + 3].copy_from_slice(&[r[k], g[k], bl[k]]);
-                }
-            }
-            if !extras {
-                continue;
-            }
-            // `if`s here and in the shaders, not `bool::then`: a closure may stay out of line, outside the AVX2 loop.
-            let view_depth = if band.depth.is_some() { Some(px.attribute(VIEW_DEPTH)) } else { None };
-            for k in set_lanes(passed) {
-                let i = i + k;
-                if let (Some(l), Some((linear, _, _))) = (band.linear.as_deref_mut(), shaded) {
-                    l[3 * i..3 * i + 3].copy_from_slice(&[linear.x.0[k], linear.y.0[k], linear.z.0[k]]);
-                }
-                if let (Some(d), Some(v)) = (band.depth.as_deref_mut(), view_depth) {
-                    d[i] = v.0[k];
-                }
-                if let Some(ids) = band.ids.as_deref_mut() {
-                    ids[i] = tri.id();
-                }
-                if let Some(out) = band.bary.as_deref_mut() {
-                    out[3 * i..3 * i + 3].copy_from_slice(&[b[0].0[k], b[1].0[k], b[2].0[k]]);
-                }
-                if let (Some(c), Some((_, _, clamped))) = (band.colour.as_deref_mut(), shaded) {
-                    c[3 * i..3 * i + 3].copy_from_slice(&[clamped.x.0[k], clamped.y.0[k], clamped.z.0[k]]);
-                }
-            }
+            step(tri, shader, band, queue, &inputs, row + x, x, y, Mask::first(x1 as usize - x));
+        }
+    }
+}
+
+/// One step: the pixels `x + k` of row `y` (at `i` in the band's buffers) set in `valid`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn step<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mut Band, queue: &mut Deferred, inputs: &StepInputs<(V3<Lanes>, [[u32; LANES]; 3], V3<Lanes>)>, i: usize, x: usize, y: usize, valid: Mask) {
+    let s = tri.setup();
+    let [ox, oy] = s.origin;
+    let zero = Lanes::splat(0.0);
+    let fy = y as f32 + 0.5 - oy;
+    // (x + k) as f32, with one integer conversion a step (integers
+    // below 2^24 add exactly), then the same roundings as `Plane::at`'s callers.
+    let x_f = x as i32 as f32;
+    let fx = Lanes::from_fn(|k| (x_f + k as f32) + 0.5 - ox);
+    let z = s.z.at_lanes(fx, fy);
+    // The `less` test, written so that a NaN depth fails it too;
+    // lanes not covered compare against -inf and fail.
+    let pass = z.lt(load(&band.zbuf[i..], valid, f32::NEG_INFINITY));
+    let passed = pass.bits();
+    if passed == 0 {
+        return;
+    }
+    // Depth written as one vector store where the buffer holds a whole step
+    // (the other lanes keep their values): a later step's vector load
+    // over these pixels then never waits on eight narrow stores.
+    match band.zbuf.get_mut(i..i + LANES) {
+        Some(out) => {
+            let kept = Lanes::from_fn(|k| out[k]);
+            out.copy_from_slice(&Lanes::select(pass, z, kept).0);
+        }
+        None => set_lanes(passed).for_each(|k| band.zbuf[i + k] = z.0[k]),
+    }
+    let (inv_q, b) = if inputs.need_q {
+        let inv_q = Lanes::splat(1.0) / s.q.at_lanes(fx, fy);
+        (inv_q, [s.u[0].at_lanes(fx, fy) * inv_q, s.u[1].at_lanes(fx, fy) * inv_q, s.u[2].at_lanes(fx, fy) * inv_q])
+    } else {
+        (zero, [zero; 3])
+    };
+    let px = Pixels { setup: s, fx, fy, inv_q, b };
+    // The colour now, or (deferred) when the queue is lit.
+    let shaded = match (inputs.uniform, shader.deferred(tri, &px)) {
+        (Some(u), _) => Some(u),
+        (None, Some(queued)) => {
+            queue.push(shader, band, i, passed, queued);
+            None
+        }
+        (None, None) => Some(shade_step(tri, shader, &px, inputs.want_linear)),
+    };
+    if let Some((_, levels, _)) = shaded {
+        for k in set_lanes(passed) {
+            let i = i + k;
+            band.rgb[3 * i..3 * i + 3].copy_from_slice(&rgb_bytes(&levels, k));
+        }
+    }
+    if !inputs.extras {
+        return;
+    }
+    // `if`s here and in the shaders, not `bool::then`: a closure may stay out of line, outside the AVX2 loop.
+    let view_depth = if band.depth.is_some() { Some(px.attribute(VIEW_DEPTH)) } else { None };
+    for k in set_lanes(passed) {
+        let i = i + k;
+        if let (Some(l), Some((linear, _, _))) = (band.linear.as_deref_mut(), shaded) {
+            l[3 * i..3 * i + 3].copy_from_slice(&[linear.x.0[k], linear.y.0[k], linear.z.0[k]]);
+        }
+        if let (Some(d), Some(v)) = (band.depth.as_deref_mut(), view_depth) {
+            d[i] = v.0[k];
+        }
+        if let Some(ids) = band.ids.as_deref_mut() {
+            ids[i] = tri.id();
+        }
+        if let Some(out) = band.bary.as_deref_mut() {
+            out[3 * i..3 * i + 3].copy_from_slice(&[b[0].0[k], b[1].0[k], b[2].0[k]]);
+        }
+        if let (Some(c), Some((_, _, clamped))) = (band.colour.as_deref_mut(), shaded) {
+            c[3 * i..3 * i + 3].copy_from_slice(&[clamped.x.0[k], clamped.y.0[k], clamped.z.0[k]]);
         }
     }
 }

@@ -3,7 +3,7 @@
 //! planes that the span walker evaluates at pixel centres for perspective-
 //! correct barycentrics and depth.
 
-use crate::lanes::Lanes;
+use crate::lanes::{Lanes, Mask, LANES};
 use glam::{DVec3, DVec4};
 
 /// Sub-pixel precision: 8 bits, as GL implementations and Direct3D use.
@@ -112,7 +112,19 @@ pub struct Coverage {
     pub first_row: i32,
     pub last_row: i32,
     width: i32,
+    /// A narrow triangle's first column and its count of columns (at most
+    /// `LANES`), walked a row at a time by `lanes`; 0 columns for the others.
+    first_col: i32,
+    narrow_cols: i32,
 }
+
+/// The bounds of a narrow triangle, in sub-pixel units: its vertices' box
+/// is less than `LANES` pixels wide and `NARROW_ROWS` tall. Its edge
+/// functions then stay within i32 over every lane of its rows: `|a| < 2^14`
+/// and `|b| < 2^11`, times centres within 2^12 sub-pixels of a vertex across
+/// and 2^14 + 2^8 down, summed, are below 2^27.
+const NARROW_WIDTH: i64 = LANES as i64 * SUBPIXEL;
+const NARROW_ROWS: i64 = 64;
 
 impl Coverage {
     /// The pixels `[x0, x1)` of row `y` whose centres are covered (possibly
@@ -155,6 +167,24 @@ impl Coverage {
             *bound = Bound { kind, q, r: m - q * s, dq: step[0], dr: step[1], s };
         }
         SpanWalker { bounds, width: self.width as i64 }
+    }
+
+    /// A narrow triangle's rows from `y0` as lane masks over its columns
+    /// (`first_col` and the `LANES - 1` after it); None for a triangle that
+    /// is not narrow, whose spans `walk` gives.
+    #[inline(always)]
+    pub fn lanes(&self, y0: i32) -> Option<(i32, LaneWalker)> {
+        if self.narrow_cols == 0 {
+            return None;
+        }
+        let x0 = self.first_col as i64;
+        let edge = |e: &Edge| -> ([i32; LANES], i32) {
+            // E + bias at the centres of (x0 + k, y0): exact in i32 (NARROW_WIDTH), and so its steps.
+            let (at, per_col) = ((e.at_row(y0 as i64) + SUBPIXEL * e.a * x0) as i32, (SUBPIXEL * e.a) as i32);
+            (std::array::from_fn(|k| at + per_col * k as i32), (SUBPIXEL * e.b) as i32)
+        };
+        let [(e0, s0), (e1, s1), (e2, s2)] = [edge(&self.edges[0]), edge(&self.edges[1]), edge(&self.edges[2])];
+        Some((self.first_col, LaneWalker { e: [e0, e1, e2], step: [s0, s1, s2], cols: Mask::first(self.narrow_cols as usize) }))
     }
 
     /// Whether the centre of pixel (x, y) is covered: the same decision as
@@ -216,6 +246,30 @@ impl SpanWalker {
         } else {
             (0, 0)
         }
+    }
+}
+
+/// The rows of a narrow triangle, `LANES` columns at a time: each edge's
+/// `E + bias` per lane, stepped a row by adding `256 b`, and covered where
+/// all three are non-negative (the same decision as `Coverage::span`).
+pub struct LaneWalker {
+    e: [[i32; LANES]; 3],
+    step: [i32; 3],
+    /// The triangle's columns among the lanes.
+    cols: Mask,
+}
+
+impl LaneWalker {
+    /// The lanes of the current row whose centres are covered; then step to the next row.
+    #[inline(always)]
+    pub fn next_row(&mut self) -> Mask {
+        let [e0, e1, e2] = &mut self.e;
+        // Sign bits: a lane is covered where no edge function is negative.
+        let covered = Mask(std::array::from_fn(|k| !((e0[k] | e1[k] | e2[k]) >> 31) as u32)) & self.cols;
+        for (e, step) in self.e.iter_mut().zip(self.step) {
+            e.iter_mut().for_each(|v| *v += step);
+        }
+        covered
     }
 }
 
@@ -320,8 +374,11 @@ pub fn prepare(v: [WindowVertex; 3], bary: [DVec3; 3], width: i32, height: i32, 
             _ => [per_row, 0],
         }
     };
-    let steps = [step(&edges[0]), step(&edges[1]), step(&edges[2])];
-    let coverage = Coverage { edges, steps, first_row: first_row as i32, last_row: last_row as i32, width };
+    // A narrow triangle is walked by lane masks, with no divisions: it needs no steps.
+    let narrow = xmax - xmin < NARROW_WIDTH && ymax - ymin < NARROW_ROWS * SUBPIXEL;
+    let steps = if narrow { [[0; 2]; 3] } else { [step(&edges[0]), step(&edges[1]), step(&edges[2])] };
+    let narrow_cols = if narrow { (last_col - first_col + 1) as i32 } else { 0 };
+    let coverage = Coverage { edges, steps, first_row: first_row as i32, last_row: last_row as i32, width, first_col: first_col as i32, narrow_cols };
     Some(Prepared { coverage, v, bary, area: area.abs(), first_col, last_col, front })
 }
 
@@ -345,7 +402,7 @@ impl Prepared {
         let edge = Edge { a: 0, b: 0, c: 0 };
         let vertex = WindowVertex { x: 0, y: 0, z: 0.0, inv_w: 0.0 };
         Prepared {
-            coverage: Coverage { edges: [edge; 3], steps: [[0; 2]; 3], first_row: 0, last_row: -1, width: 0 },
+            coverage: Coverage { edges: [edge; 3], steps: [[0; 2]; 3], first_row: 0, last_row: -1, width: 0, first_col: 0, narrow_cols: 0 },
             v: [vertex; 3],
             bary: [DVec3::ZERO; 3],
             area: 0,
@@ -430,16 +487,37 @@ mod tests {
     const A: [VertexAttributes; 3] = [[0.0; ATTRIBUTES]; 3];
 
     /// Count, per pixel of a `w` x `h` image, how many triangles cover its centre,
-    /// walking spans the way the rasteriser does (and checking `covers` agrees).
-    fn coverage_counts(tris: &[[WindowVertex; 3]], w: i32, h: i32) -> Vec<u32> {
+    /// walking spans (or a narrow triangle's lane masks) the way the rasteriser
+    /// does, and checking that `covers` agrees; and how many triangles were narrow.
+    fn coverage_counts(tris: &[[WindowVertex; 3]], w: i32, h: i32) -> (Vec<u32>, usize) {
         let mut count = vec![0u32; (w * h) as usize];
+        let mut narrow = 0;
         for t in tris {
             let Some(s) = prepare(*t, B, w, h, false).map(|p| p.finish(&A, Needs { weights: true, position: true, view_depth: true, uv: true })) else { continue };
-            let mut walk = s.coverage.walk(s.coverage.first_row);
-            for y in s.coverage.first_row..=s.coverage.last_row {
-                let (x0, x1) = s.coverage.span(y);
-                let walked = walk.next_span();
-                assert!(walked == (x0, x1) || (walked.0 >= walked.1 && x0 >= x1), "row {y}: walked {walked:?}, direct {:?}", (x0, x1));
+            let c = &s.coverage;
+            let mut walk = c.walk(c.first_row);
+            // The lane masks from the first row, and from the middle row (where a band may start).
+            let mid = (c.first_row + c.last_row) / 2;
+            let (mut lanes, mut from_mid) = (c.lanes(c.first_row), c.lanes(mid));
+            narrow += lanes.is_some() as usize;
+            for y in c.first_row..=c.last_row {
+                let (x0, x1) = c.span(y);
+                match (&mut lanes, &mut from_mid) {
+                    (Some((x, rows)), Some((_, mid_rows))) => {
+                        let mask = rows.next_row();
+                        let again = if y >= mid { Some(mid_rows.next_row()) } else { None };
+                        for k in 0..LANES {
+                            let covered = (x0..x1).contains(&(*x + k as i32));
+                            assert_eq!(mask.0[k] != 0, covered, "row {y}, lane {k} of column {x}: span {:?}", (x0, x1));
+                            assert!(again.is_none_or(|m| (m.0[k] != 0) == covered), "row {y} from row {mid}, lane {k}");
+                        }
+                        assert!(x0 >= x1 || (x0 >= *x && x1 <= *x + LANES as i32), "span {:?} outside the lanes from {x}", (x0, x1));
+                    }
+                    _ => {
+                        let walked = walk.next_span();
+                        assert!(walked == (x0, x1) || (walked.0 >= walked.1 && x0 >= x1), "row {y}: walked {walked:?}, direct {:?}", (x0, x1));
+                    }
+                }
                 for x in 0..w {
                     assert_eq!(s.coverage.covers(x, y), (x0..x1).contains(&x), "span and direct test disagree at ({x}, {y})");
                 }
@@ -448,7 +526,7 @@ mod tests {
                 }
             }
         }
-        count
+        (count, narrow)
     }
 
     #[test]
@@ -472,7 +550,8 @@ mod tests {
                 }
             }
         }
-        let count = coverage_counts(&tris, w, h);
+        let (count, narrow) = coverage_counts(&tris, w, h);
+        assert_eq!(narrow, tris.len(), "cells 6 x 5 pixels: every triangle is narrow");
         // The union spans x in [0.5, 24.5], y in [0.5, 20.5]: the centres on its left and top
         // edges (column 0, row 0) are inside, those on its right and bottom edges (column 24,
         // row 20) are not.
@@ -498,14 +577,14 @@ mod tests {
             })
             .collect();
         let tris: Vec<_> = (0..n).map(|k| [wv(c.0, c.1), wv(ring[k].0, ring[k].1), wv(ring[(k + 1) % n].0, ring[(k + 1) % n].1)]).collect();
-        let count = coverage_counts(&tris, w, h);
+        let (count, _) = coverage_counts(&tris, w, h);
         assert!(count.iter().all(|&c| c <= 1), "a pixel was covered twice");
         // The fan's centre pixel is covered exactly once (all seven edges meet there).
         assert_eq!(count[16 * w as usize + 16], 1);
         // Every pixel strictly inside the rim polygon is covered: compare with a point-in-polygon test.
         let poly: Vec<_> = ring.iter().map(|p| wv(p.0, p.1)).collect();
         let whole: Vec<_> = (1..n - 1).map(|k| [poly[0], poly[k], poly[k + 1]]).collect();
-        assert_eq!(count, coverage_counts(&whole, w, h), "the fan and a re-triangulation of its rim cover the same pixels");
+        assert_eq!(count, coverage_counts(&whole, w, h).0, "the fan and a re-triangulation of its rim cover the same pixels");
     }
 
     /// A deterministic xorshift generator for the tests' jitter.
@@ -564,7 +643,9 @@ mod tests {
                     }
                 }
             }
-            let count = coverage_counts(&tris, w, h);
+            let (count, narrow) = coverage_counts(&tris, w, h);
+            // Both walks are tested: the sub-pixel cells are narrow, the cells reaching off screen are not.
+            assert!(narrow > 50 && narrow + 50 < tris.len(), "jitter {jitter}: {narrow} of {} narrow", tris.len());
             for (i, c) in count.iter().enumerate() {
                 assert_eq!(*c, 1, "jitter {jitter}: pixel ({}, {}) covered {c} times", i as i32 % w, i as i32 / w);
             }
