@@ -446,25 +446,47 @@ fn prefetch<T>(value: &T) {
 }
 
 /// Each triangle binned to band `bi`, in submission order, until `cancel` is
-/// set (looked at every `CANCEL_EVERY` triangles). An iterator, not a
-/// callback, so that the loop body stays inside `scan_band_avx2` and is
+/// set (looked at every `CANCEL_EVERY` triangles). An iterator of its own,
+/// not a callback or a chain of adapters (whose `next` LLVM left out of
+/// line), so that the whole walk stays inside `scan_band_avx2` and is
 /// compiled for AVX2 with it.
+struct InBand<'c> {
+    bi: usize,
+    chunks: &'c [ChunkWork],
+    cancel: &'c AtomicBool,
+    /// The chunk and the position in its bin of the next triangle.
+    chunk: usize,
+    at: usize,
+    seen: usize,
+}
+
 #[inline(always)]
-fn in_band<'c>(bi: usize, chunks: &'c [ChunkWork], cancel: &'c AtomicBool) -> impl Iterator<Item = &'c Triangle> + 'c {
-    chunks
-        .iter()
-        .flat_map(move |work| {
-            let bin = &work.bins[bi];
-            bin.iter().enumerate().map(move |(j, &t)| {
-                if let Some(&ahead) = bin.get(j + PREFETCH_AHEAD) {
+fn in_band<'c>(bi: usize, chunks: &'c [ChunkWork], cancel: &'c AtomicBool) -> InBand<'c> {
+    InBand { bi, chunks, cancel, chunk: 0, at: 0, seen: 0 }
+}
+
+impl<'c> Iterator for InBand<'c> {
+    type Item = &'c Triangle;
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<&'c Triangle> {
+        while let Some(work) = self.chunks.get(self.chunk) {
+            let bin = &work.bins[self.bi];
+            if let Some(&t) = bin.get(self.at) {
+                if self.seen % CANCEL_EVERY == 0 && self.cancel.load(Ordering::Relaxed) {
+                    return None;
+                }
+                if let Some(&ahead) = bin.get(self.at + PREFETCH_AHEAD) {
                     prefetch(&work.tris[ahead as usize]);
                 }
-                &work.tris[t as usize]
-            })
-        })
-        .enumerate()
-        .take_while(move |(k, _)| k % CANCEL_EVERY != 0 || !cancel.load(Ordering::Relaxed))
-        .map(|(_, tri)| tri)
+                self.at += 1;
+                self.seen += 1;
+                return Some(&work.tris[t as usize]);
+            }
+            (self.chunk, self.at) = (self.chunk + 1, 0);
+        }
+        None
+    }
 }
 
 /// Walk one band's opaque triangles with the shader of each triangle's mode:
@@ -565,9 +587,11 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
     let settings = &RenderSettings { linear: want_linear || has_glass, depth: want_depth || has_glass, ..settings.clone() };
     let mut layers = has_glass.then(|| [Layer::new(width * height), Layer::new(width * height)]);
     let pixels = width * height;
-    // Zeroed allocations are cheap (fresh pages); the bands clear them in parallel.
+    // Zeroed allocations (fresh pages, or a memset of reused ones); the bands clear them in parallel.
     let mut rgb = vec![0u8; 3 * pixels];
-    let mut zbuf = vec![0f32; pixels];
+    // The depth buffer of an earlier render, cleared by the bands like a new one.
+    let mut zbuf = std::mem::take(&mut *SPARE_ZBUF.lock().unwrap_or_else(|e| e.into_inner()));
+    zbuf.resize(pixels, 0.0);
     let mut linear = settings.linear.then(|| vec![0f32; 3 * pixels]);
     let mut depth = settings.depth.then(|| vec![0f32; pixels]);
     // The barycentrics of mirrored instances and the normal map are finished from the ids (outputs.rs).
@@ -713,8 +737,17 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
     }
     let mut frame = Frame { width: settings.width, height: settings.height, rgb, linear, depth, ids, report, error_bounds, ..Default::default() };
     finish(&mut frame, settings, &zbuf, bary, colour.as_deref(), &instances);
+    if zbuf.capacity() <= SPARE_ZBUF_PIXELS {
+        *SPARE_ZBUF.lock().unwrap_or_else(|e| e.into_inner()) = zbuf;
+    }
     Ok(frame)
 }
+
+/// The depth buffer kept from one render for the next, up to `SPARE_ZBUF_PIXELS`
+/// (32 MB). A new buffer arrives zeroed by one thread's memset (the allocator
+/// hands back freed memory), which the bands' parallel clear then overwrites.
+static SPARE_ZBUF: Mutex<Vec<f32>> = Mutex::new(Vec::new());
+const SPARE_ZBUF_PIXELS: usize = 1 << 23;
 
 #[cfg(test)]
 mod tests {
