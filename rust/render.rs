@@ -221,6 +221,7 @@ impl ChunkWork {
     }
 
     /// Light the chunk's untextured flat triangles (`tinted`: with their vertex colours).
+    #[inline(always)]
     fn light_flat(&mut self, ctx: &ShadeContext, tinted: bool) {
         let (flat, tris) = (&self.flat, &mut self.tris);
         ctx.light_all(flat.len(), tinted, |k| Some(flat[k].1), |k, c| shade::flat_inputs(&mut tris[flat[k].0 as usize], c));
@@ -268,6 +269,7 @@ impl Assembly<'_> {
 
     /// Assemble triangle `f`: cull what cannot be seen, clip what crosses a
     /// plane, set up each piece and hand it to `out`.
+    #[inline(always)]
     fn triangle(&self, f: usize, out: &mut ChunkWork) {
         let [i0, i1, i2] = self.mesh.indices[f];
         // A mirrored instance is wound the other way: reversed, its front faces stay front.
@@ -305,6 +307,7 @@ impl Assembly<'_> {
 
     /// Triangle `f` as shading sees it; None where it has zero area (SPEC.md:
     /// not drawn).
+    #[inline(always)]
     fn corners(&self, f: usize, idx: &[usize; 3]) -> Option<Corners> {
         let (mesh, verts, posed) = (self.mesh, self.verts, self.posed);
         let [i0, i1, i2] = *idx;
@@ -349,6 +352,7 @@ impl Assembly<'_> {
 
     /// Finish the set-up of triangle `f`'s pieces that cover pixels, with
     /// what shading needs, and hand them to `out`.
+    #[inline(always)]
     fn emit(&self, f: usize, idx: &[usize; 3], pieces: &[Prepared], out: &mut ChunkWork) {
         let Some(corners) = self.corners(f, idx) else { return };
         let positions = corners.positions;
@@ -388,6 +392,35 @@ impl Assembly<'_> {
             }
             out.push(Triangle { setup: p.finish(&attrs, needs), a, b, face_normal, material: corners.material, mode, transparent, tinted, textured, id });
         }
+    }
+}
+
+/// Set up triangles `faces` into `work`, and light its flat triangles.
+#[inline(always)]
+fn set_up(asm: &Assembly, faces: std::ops::Range<usize>, work: &mut ChunkWork) {
+    work.clear();
+    for f in faces {
+        asm.triangle(f, work);
+    }
+    work.light_flat(asm.ctx, asm.mesh.colours.is_some());
+}
+
+/// `set_up` compiled for AVX2: the float64 setup and the batched lighting
+/// in 256-bit registers. Like the span loop it fuses nothing (no FMA), so
+/// every instruction set sets up the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn set_up_avx2(asm: &Assembly, faces: std::ops::Range<usize>, work: &mut ChunkWork) {
+    set_up(asm, faces, work)
+}
+
+/// `set_up` with the instruction set `isa`.
+fn set_up_chunk(asm: &Assembly, faces: std::ops::Range<usize>, work: &mut ChunkWork, isa: Isa) {
+    match isa {
+        // SAFETY: Isa::Avx2 is only detected where the CPU has AVX2.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { set_up_avx2(asm, faces, work) },
+        _ => set_up(asm, faces, work),
     }
 }
 
@@ -675,13 +708,8 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                     return Err(Error::Cancelled);
                 }
                 chunks.par_iter_mut().enumerate().for_each(|(ci, work)| {
-                    work.clear();
                     let start = (batch + ci * CHUNK).min(n);
-                    let end = (start + CHUNK).min(n);
-                    for f in start..end {
-                        asm.triangle(f, work);
-                    }
-                    work.light_flat(&ctx, mesh.colours.is_some());
+                    set_up_chunk(&asm, start..(start + CHUNK).min(n), work, isa);
                 });
                 for work in &chunks {
                     for (total, d) in mesh_report.drawn.iter_mut().zip(work.drawn) {

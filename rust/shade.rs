@@ -68,6 +68,7 @@ impl ShadeContext<'_> {
     /// centroids and Gouraud's vertices. `input(k)` is point k's material,
     /// position, unit normal and tint (read only where `tinted`), or None for
     /// a point not to light; `output(k, colour)` receives the others.
+    #[inline(always)]
     pub fn light_all(&self, count: usize, tinted: bool, input: impl Fn(usize) -> Option<LitPoint>, mut output: impl FnMut(usize, Vec3)) {
         let mut batch = [(0usize, LitPoint::default()); LANES];
         let mut len = 0;
@@ -183,6 +184,7 @@ fn split(ctx: &ShadeContext, m: u32, p: Vec3, n: Vec3, tint: Vec3) -> (Vec3, Vec
 /// in `[0]`, or per corner), for the texture sample per pixel. An
 /// untextured flat triangle is lit in a batch instead (`flat_point`,
 /// `flat_inputs`): here its `a` and `b` are left zero.
+#[inline(always)]
 pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool, textured: bool) -> ([Vec3; 3], [Vec3; 3], Vec3) {
     let flip = if front || !ctx.two_sided { 1.0 } else { -1.0 };
     let face = t.face_normal * flip;

@@ -340,7 +340,7 @@ pub struct Prepared {
 /// Decide whether a triangle (window vertices, and each vertex's barycentric
 /// weights over the original triangle) can cover a pixel centre of the
 /// `width` x `height` image. None where it cannot: zero area, culled, or off-screen.
-#[inline]
+#[inline(always)]
 pub fn prepare(v: [WindowVertex; 3], bary: [DVec3; 3], width: i32, height: i32, cull_back: bool) -> Option<Prepared> {
     let area = signed_area2(&v);
     if area == 0 {
