@@ -94,7 +94,7 @@ pub struct RenderSettings {
     pub error_bounds: bool,
     /// Which interfaces of transparent meshes bend rays (transparent.rs).
     pub refraction: Refraction,
-    /// The span loop's instruction set; None: `Isa::detect()`.
+    /// Setup's and the span loop's instruction set; None: `Isa::detect()`.
     pub isa: Option<Isa>,
     /// Sub-samples a pixel for anti-aliasing: 1, 4, 9 or 16 (supersample.rs).
     pub samples: u32,
@@ -427,7 +427,7 @@ fn set_up_chunk(asm: &Assembly, faces: std::ops::Range<usize>, work: &mut ChunkW
 /// Triangles a band walks between looks at the cancel flag.
 const CANCEL_EVERY: usize = 64;
 
-/// The instruction sets the span loop is compiled for. The lanes code
+/// The instruction sets triangle setup and the span loop are compiled for. The lanes code
 /// (lanes.rs) fuses nothing, so every one draws the same image bit for bit.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Isa {
