@@ -151,9 +151,11 @@ impl Coverage {
         }
     }
 
-    /// The spans of rows `y0, y0 + 1, ...`, walked incrementally.
+    /// The spans of rows `y0, y0 + 1, ...`, walked incrementally; for a
+    /// triangle that is not narrow (a narrow one has no steps: `lanes`).
     #[inline]
     pub fn walk(&self, y0: i32) -> SpanWalker {
+        debug_assert!(self.narrow_cols == 0, "a narrow triangle is walked by `lanes`");
         let mut bounds = [Bound { kind: BoundKind::Row, q: 0, r: 0, dq: 0, dr: 0, s: 1 }; 3];
         for (bound, (e, step)) in bounds.iter_mut().zip(self.edges.iter().zip(&self.steps)) {
             let k = e.at_row(y0 as i64);
@@ -495,10 +497,10 @@ mod tests {
         for t in tris {
             let Some(s) = prepare(*t, B, w, h, false).map(|p| p.finish(&A, Needs { weights: true, position: true, view_depth: true, uv: true })) else { continue };
             let c = &s.coverage;
-            let mut walk = c.walk(c.first_row);
             // The lane masks from the first row, and from the middle row (where a band may start).
             let mid = (c.first_row + c.last_row) / 2;
             let (mut lanes, mut from_mid) = (c.lanes(c.first_row), c.lanes(mid));
+            let mut walk = if lanes.is_none() { Some(c.walk(c.first_row)) } else { None };
             narrow += lanes.is_some() as usize;
             for y in c.first_row..=c.last_row {
                 let (x0, x1) = c.span(y);
@@ -514,7 +516,7 @@ mod tests {
                         assert!(x0 >= x1 || (x0 >= *x && x1 <= *x + LANES as i32), "span {:?} outside the lanes from {x}", (x0, x1));
                     }
                     _ => {
-                        let walked = walk.next_span();
+                        let walked = walk.as_mut().expect("a triangle that is not narrow is walked").next_span();
                         assert!(walked == (x0, x1) || (walked.0 >= walked.1 && x0 >= x1), "row {y}: walked {walked:?}, direct {:?}", (x0, x1));
                     }
                 }
