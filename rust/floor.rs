@@ -2,7 +2,7 @@
 //! lighting over inputs that are already interpolated, a full screen of
 //! them, with nothing else of the pipeline. It runs the renderer's own code
 //! (`lighting::shade` over `Lanes`, `quantise`), compiled for the same
-//! instruction set (render.rs's `Isa`), so the benchmark's ratio of a
+//! instruction set (isa.rs's `Isa`), so the benchmark's ratio of a
 //! render to this floor is what triangle setup, span walking, the depth
 //! test and interpolation cost on top.
 
@@ -10,7 +10,8 @@ use crate::lanes::{Lanes, LANES, V3};
 use crate::light::Material;
 use crate::lighting::{shade, Lights, SpecularModel, Viewer};
 use crate::raster::scan::{quantise_lanes, rgb_bytes};
-use crate::render::{thread_pool, Isa};
+use crate::isa::{on_isa, Isa};
+use crate::render::thread_pool;
 use crate::error::Result;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -73,11 +74,8 @@ pub fn time_shading(inputs: &ShadeInputs, m: &Material, lights: &Lights, model: 
         Ok((0..repeats)
             .map(|_| {
                 let start = Instant::now();
-                rgb.par_chunks_mut(3 * LANES * CHUNKS_PER_JOB).enumerate().for_each(|(j, out)| match isa {
-                    // SAFETY: Isa::Avx2 is only detected where the CPU has AVX2.
-                    #[cfg(target_arch = "x86_64")]
-                    Isa::Avx2 => unsafe { pass_avx2(inputs, m, lights, model, viewer, out, j * CHUNKS_PER_JOB) },
-                    _ => pass(inputs, m, lights, model, viewer, out, j * CHUNKS_PER_JOB),
+                rgb.par_chunks_mut(3 * LANES * CHUNKS_PER_JOB).enumerate().for_each(|(j, out)| {
+                    on_isa!(isa, pass_avx2(inputs, m, lights, model, viewer, out, j * CHUNKS_PER_JOB), pass(inputs, m, lights, model, viewer, out, j * CHUNKS_PER_JOB))
                 });
                 start.elapsed().as_secs_f64()
             })

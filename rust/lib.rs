@@ -10,6 +10,7 @@ pub mod environment;
 pub mod error;
 pub mod floor;
 pub mod frame;
+pub mod isa;
 pub mod light;
 pub mod lanes;
 pub mod lighting;

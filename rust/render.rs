@@ -10,6 +10,7 @@ use crate::environment::Environment;
 use crate::error::{Error, Result};
 use crate::adaptive::{self, ErrorBounds};
 use crate::frame::{Frame, MeshReport};
+use crate::isa::{on_isa, Isa};
 use crate::light::{reaches, Light, Material};
 use crate::lighting::{Lights, SpecularModel, Viewer};
 use crate::mesh::Mesh;
@@ -416,49 +417,11 @@ fn set_up_avx2(asm: &Assembly, faces: std::ops::Range<usize>, work: &mut ChunkWo
 
 /// `set_up` with the instruction set `isa`.
 fn set_up_chunk(asm: &Assembly, faces: std::ops::Range<usize>, work: &mut ChunkWork, isa: Isa) {
-    match isa {
-        // SAFETY: Isa::Avx2 is only detected where the CPU has AVX2.
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { set_up_avx2(asm, faces, work) },
-        _ => set_up(asm, faces, work),
-    }
+    on_isa!(isa, set_up_avx2(asm, faces, work), set_up(asm, faces, work))
 }
 
 /// Triangles a band walks between looks at the cancel flag.
 const CANCEL_EVERY: usize = 64;
-
-/// The instruction sets triangle setup and the span loop are compiled for. The lanes code
-/// (lanes.rs) fuses nothing, so every one draws the same image bit for bit.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Isa {
-    /// What the build targets: SSE2 for a plain x86-64 build.
-    Baseline,
-    /// AVX2, chosen at run time where the CPU has it (x86-64 only).
-    Avx2,
-}
-
-impl Isa {
-    /// The best the CPU runs, unless the environment variable `RASTER_SIMD`
-    /// is `baseline` (for benchmarks and tests of the dispatch). Read once.
-    pub fn detect() -> Isa {
-        static ISA: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
-        *ISA.get_or_init(|| if std::env::var("RASTER_SIMD").is_ok_and(|v| v == "baseline") { Isa::Baseline } else { Isa::best() })
-    }
-
-    /// The best instruction set this CPU runs.
-    #[cfg(target_arch = "x86_64")]
-    fn best() -> Isa {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            Isa::Avx2
-        } else {
-            Isa::Baseline
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    fn best() -> Isa {
-        Isa::Baseline
-    }
-}
 
 /// How many triangles ahead of the one drawn a band's walk asks for the
 /// set-up triangle to be brought into cache.
@@ -563,12 +526,7 @@ fn scan_band_avx2(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeC
 
 /// Walk every band, in parallel, with the span loop compiled for `isa`.
 fn scan_bands(bands: &mut [Band], chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool, isa: Isa) {
-    bands.par_iter_mut().enumerate().for_each(|(bi, band)| match isa {
-        // SAFETY: Isa::Avx2 is only detected where the CPU has AVX2.
-        #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 => unsafe { scan_band_avx2(bi, band, chunks, ctx, cancel) },
-        _ => scan_band(bi, band, chunks, ctx, cancel),
-    });
+    bands.par_iter_mut().enumerate().for_each(|(bi, band)| on_isa!(isa, scan_band_avx2(bi, band, chunks, ctx, cancel), scan_band(bi, band, chunks, ctx, cancel)));
 }
 
 /// The transparent passes' span walk: each band's transparent triangles,

@@ -238,20 +238,23 @@ fn set_lanes(mut bits: u32) -> impl Iterator<Item = usize> {
 /// a closure, so that it is inlined into the span loop (and compiled for
 /// its instruction set) however many shaders share that loop.
 #[inline(always)]
-fn shade_step<T, S: SpanShader<T>>(tri: &T, shader: &S, px: &Pixels, linear: bool) -> (V3<Lanes>, [[u32; LANES]; 3], V3<Lanes>) {
+fn shade_step<T, S: SpanShader<T>>(tri: &T, shader: &S, px: &Pixels, linear: bool) -> Shading {
     // Inlined, the linear colour that is dropped is never computed (Gouraud's second mix).
     let (linear, clamped) = if linear { shader.shade(tri, px) } else { (V3::splat(Vec3::ZERO), shader.shade(tri, px).1) };
     (linear, [quantise_lanes(clamped.x), quantise_lanes(clamped.y), quantise_lanes(clamped.z)], clamped)
 }
 
+/// A step's shading: `shade_step`'s linear colour, levels and clamped colour.
+type Shading = (V3<Lanes>, [[u32; LANES]; 3], V3<Lanes>);
+
 /// What a triangle's steps share: decided once a triangle.
-struct StepInputs<U> {
+struct StepInputs {
     need_q: bool,
     want_linear: bool,
     /// Outputs beyond colour and depth test.
     extras: bool,
     /// Flat's one colour.
-    uniform: Option<U>,
+    uniform: Option<Shading>,
 }
 
 /// Rasterise one triangle into the band, `LANES` pixels of a span at a time
@@ -274,11 +277,15 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
         extras: want_linear || band.depth.is_some() || band.ids.is_some() || band.bary.is_some() || band.colour.is_some(),
         uniform: if S::UNIFORM { Some(shade_step(tri, shader, &Pixels { setup: s, fx: zero, fy: 0.0, inv_q: zero, b: [zero; 3] }, true)) } else { None },
     };
+    // Two loops, each calling `step`: a narrow triangle's loop holds only
+    // its lane walker and the row's step (its x terms do not change from
+    // row to row). One loop over both walks measured 20% slower.
     if let Some((x, mut rows)) = s.coverage.lanes(first as i32) {
         for y in first..=last {
             let valid = rows.next_row();
             if valid.bits() != 0 {
-                step(tri, shader, band, queue, &inputs, (y - band.y0) * band.width + x as usize, x as usize, y, valid);
+                let fy = y as f32 + 0.5 - s.origin[1];
+                step(tri, shader, band, queue, &inputs, (y - band.y0) * band.width + x as usize, x as usize, fy, valid);
             }
         }
         return;
@@ -286,21 +293,21 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
     let mut walk = s.coverage.walk(first as i32);
     for y in first..=last {
         let (x0, x1) = walk.next_span();
-        let row = (y - band.y0) * band.width;
+        let (row, fy) = ((y - band.y0) * band.width, y as f32 + 0.5 - s.origin[1]);
         for x in (x0 as usize..x1 as usize).step_by(LANES) {
-            step(tri, shader, band, queue, &inputs, row + x, x, y, Mask::first(x1 as usize - x));
+            step(tri, shader, band, queue, &inputs, row + x, x, fy, Mask::first(x1 as usize - x));
         }
     }
 }
 
-/// One step: the pixels `x + k` of row `y` (at `i` in the band's buffers) set in `valid`.
+/// One step: the pixels `x + k` of a row (at `i` in the band's buffers,
+/// `fy` from the planes' origin) set in `valid`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn step<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mut Band, queue: &mut Deferred, inputs: &StepInputs<(V3<Lanes>, [[u32; LANES]; 3], V3<Lanes>)>, i: usize, x: usize, y: usize, valid: Mask) {
+fn step<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mut Band, queue: &mut Deferred, inputs: &StepInputs, i: usize, x: usize, fy: f32, valid: Mask) {
     let s = tri.setup();
-    let [ox, oy] = s.origin;
+    let ox = s.origin[0];
     let zero = Lanes::splat(0.0);
-    let fy = y as f32 + 0.5 - oy;
     // (x + k) as f32, with one integer conversion a step (integers
     // below 2^24 add exactly), then the same roundings as `Plane::at`'s callers.
     let x_f = x as i32 as f32;

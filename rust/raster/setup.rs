@@ -420,8 +420,9 @@ impl Prepared {
     }
 
     /// The interpolation planes that `needs` asks for (the others are left
-    /// zero), given the original vertices' attributes.
-    #[inline]
+    /// zero), given the original vertices' attributes. Inlined into setup,
+    /// so that it is compiled for setup's instruction set.
+    #[inline(always)]
     pub fn finish(&self, attrs: &[VertexAttributes; 3], needs: Needs) -> Setup {
         let (v, bary, cov) = (&self.v, &self.bary, &self.coverage);
         // Screen-space barycentrics lambda_k = E_k / area: 1 at vertex k, with
