@@ -279,7 +279,8 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
     };
     // Two loops, each calling `step`: a narrow triangle's loop holds only
     // its lane walker and the row's step (its x terms do not change from
-    // row to row). One loop over both walks measured 20% slower.
+    // row to row). One loop over both walks took 1.15x to 1.24x the time
+    // (docs/profile.md, fourth round).
     if let Some((x, mut rows)) = s.coverage.lanes(first as i32) {
         for y in first..=last {
             let valid = rows.next_row();
