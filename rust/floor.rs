@@ -48,8 +48,8 @@ impl ShadeInputs {
 fn pass(inputs: &ShadeInputs, m: &Material, lights: &Lights, model: SpecularModel, viewer: Viewer, rgb: &mut [u8], first: usize) {
     for (k, out) in rgb.chunks_exact_mut(3 * LANES).enumerate() {
         let (p, n) = (&inputs.p[first + k], &inputs.n[first + k]);
-        let p = V3 { x: Lanes(p[0]), y: Lanes(p[1]), z: Lanes(p[2]) };
-        let n = V3 { x: Lanes(n[0]), y: Lanes(n[1]), z: Lanes(n[2]) };
+        let p = V3 { x: Lanes::from_array(p[0]), y: Lanes::from_array(p[1]), z: Lanes::from_array(p[2]) };
+        let n = V3 { x: Lanes::from_array(n[0]), y: Lanes::from_array(n[1]), z: Lanes::from_array(n[2]) };
         let c = shade(m, lights, model, p, n, viewer.at_points(p), None).clamp01();
         let levels = [quantise_lanes(c.x), quantise_lanes(c.y), quantise_lanes(c.z)];
         for l in 0..LANES {

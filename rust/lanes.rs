@@ -97,16 +97,66 @@ impl Real for f32 {
     }
 }
 
+// The lanes are held in LLVM vector types (on x86-64 the AVX types, which
+// SSE2 code holds as two registers), not arrays. In arrays a value that
+// crosses a branch, a loop over the lights or the merge after one, is split
+// into eight scalars and gathered again lane by lane; the full-screen
+// shading pass (floor.rs) took 705 instructions a step held in arrays and
+// 347 held in vectors (docs/profile.md, fifth round). The arithmetic is still
+// written as loops over the lanes, on arrays in and out, which LLVM turns
+// into single vector instructions.
+#[cfg(target_arch = "x86_64")]
+type F32s = std::arch::x86_64::__m256;
+#[cfg(target_arch = "x86_64")]
+type U32s = std::arch::x86_64::__m256i;
+#[cfg(not(target_arch = "x86_64"))]
+type F32s = [f32; LANES];
+#[cfg(not(target_arch = "x86_64"))]
+type U32s = [u32; LANES];
+
 /// Eight f32 lanes.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Lanes(pub [f32; LANES]);
+#[derive(Clone, Copy, Debug)]
+pub struct Lanes(F32s);
 
 /// Eight lane flags, each all ones (true) or all zeros, as vector compares
 /// make them: selects are then bitwise and vectorise (`if` on a flag does not).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Mask(pub [u32; LANES]);
+#[derive(Clone, Copy, Debug)]
+pub struct Mask(U32s);
+
+impl Lanes {
+    #[inline(always)]
+    pub fn from_array(a: [f32; LANES]) -> Lanes {
+        // SAFETY: both are 32 bytes, and any bits are a valid f32.
+        Lanes(unsafe { std::mem::transmute::<[f32; LANES], F32s>(a) })
+    }
+    #[inline(always)]
+    pub fn to_array(self) -> [f32; LANES] {
+        // SAFETY: as in `from_array`.
+        unsafe { std::mem::transmute::<F32s, [f32; LANES]>(self.0) }
+    }
+    /// Lane `k`.
+    #[inline(always)]
+    pub fn lane(self, k: usize) -> f32 {
+        self.to_array()[k]
+    }
+}
 
 impl Mask {
+    #[inline(always)]
+    pub fn from_array(a: [u32; LANES]) -> Mask {
+        // SAFETY: both are 32 bytes, and any bits are a valid u32.
+        Mask(unsafe { std::mem::transmute::<[u32; LANES], U32s>(a) })
+    }
+    #[inline(always)]
+    pub fn to_array(self) -> [u32; LANES] {
+        // SAFETY: as in `from_array`.
+        unsafe { std::mem::transmute::<U32s, [u32; LANES]>(self.0) }
+    }
+    /// Whether lane `k` is set.
+    #[inline(always)]
+    pub fn lane(self, k: usize) -> bool {
+        self.to_array()[k] != 0
+    }
     #[inline(always)]
     pub fn any(self) -> bool {
         self.bits() != 0
@@ -118,16 +168,18 @@ impl Mask {
     pub fn bits(self) -> u32 {
         #[cfg(target_arch = "x86_64")]
         {
-            use std::arch::x86_64::{_mm_castsi128_ps, _mm_loadu_si128, _mm_movemask_ps};
-            let p = self.0.as_ptr() as *const std::arch::x86_64::__m128i;
-            // SAFETY: SSE2 is part of x86-64; the two loads read the eight lanes.
-            unsafe { (_mm_movemask_ps(_mm_castsi128_ps(_mm_loadu_si128(p))) | (_mm_movemask_ps(_mm_castsi128_ps(_mm_loadu_si128(p.add(1)))) << 4)) as u32 }
+            use std::arch::x86_64::{__m128i, _mm_castsi128_ps, _mm_movemask_ps};
+            // SAFETY: 32 bytes as two halves; SSE2 is part of x86-64.
+            unsafe {
+                let [low, high] = std::mem::transmute::<U32s, [__m128i; 2]>(self.0);
+                (_mm_movemask_ps(_mm_castsi128_ps(low)) | (_mm_movemask_ps(_mm_castsi128_ps(high)) << 4)) as u32
+            }
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
-            let mut b = 0;
+            let (a, mut b) = (self.to_array(), 0);
             for k in 0..LANES {
-                b |= (self.0[k] >> 31) << k;
+                b |= (a[k] >> 31) << k;
             }
             b
         }
@@ -150,7 +202,7 @@ impl Mask {
             t
         }
         const FIRST: [[u32; LANES]; LANES + 1] = table();
-        Mask(FIRST[n.min(LANES)])
+        Mask::from_array(FIRST[n.min(LANES)])
     }
 }
 
@@ -170,11 +222,11 @@ impl BitAnd for Mask {
     type Output = Mask;
     #[inline(always)]
     fn bitand(self, o: Mask) -> Mask {
-        let mut m = self.0;
+        let (mut m, o) = (self.to_array(), o.to_array());
         for k in 0..LANES {
-            m[k] &= o.0[k];
+            m[k] &= o[k];
         }
-        Mask(m)
+        Mask::from_array(m)
     }
 }
 
@@ -182,17 +234,17 @@ impl Not for Mask {
     type Output = Mask;
     #[inline(always)]
     fn not(self) -> Mask {
-        let mut m = self.0;
+        let mut m = self.to_array();
         for b in &mut m {
             *b = !*b;
         }
-        Mask(m)
+        Mask::from_array(m)
     }
 }
 
-// Every lane-wise operation is a plain loop over the lanes: LLVM vectorises
-// those reliably once inlined, where `array::map` and `array::from_fn` may
-// stay calls (then one lane at a time).
+// Every lane-wise operation is a plain loop over the lanes' array: LLVM
+// vectorises those reliably once inlined, where `array::map` and
+// `array::from_fn` may stay calls (then one lane at a time).
 impl Lanes {
     #[inline(always)]
     pub fn from_fn(f: impl Fn(usize) -> f32) -> Lanes {
@@ -200,31 +252,32 @@ impl Lanes {
         for (k, x) in v.iter_mut().enumerate() {
             *x = f(k);
         }
-        Lanes(v)
+        Lanes::from_array(v)
     }
     #[inline(always)]
     fn map(self, f: impl Fn(f32) -> f32) -> Lanes {
-        let mut v = self.0;
+        let mut v = self.to_array();
         for x in &mut v {
             *x = f(*x);
         }
-        Lanes(v)
+        Lanes::from_array(v)
     }
     #[inline(always)]
     fn zip(self, o: Lanes, f: impl Fn(f32, f32) -> f32) -> Lanes {
-        let mut v = self.0;
+        let (mut v, o) = (self.to_array(), o.to_array());
         for k in 0..LANES {
-            v[k] = f(v[k], o.0[k]);
+            v[k] = f(v[k], o[k]);
         }
-        Lanes(v)
+        Lanes::from_array(v)
     }
     #[inline(always)]
     fn test(self, o: Lanes, f: impl Fn(f32, f32) -> bool) -> Mask {
+        let (a, o) = (self.to_array(), o.to_array());
         let mut m = [0; LANES];
         for k in 0..LANES {
-            m[k] = flag(f(self.0[k], o.0[k]));
+            m[k] = flag(f(a[k], o[k]));
         }
-        Mask(m)
+        Mask::from_array(m)
     }
 }
 
@@ -256,7 +309,7 @@ impl Real for Lanes {
     type Mask = Mask;
     #[inline(always)]
     fn splat(v: f32) -> Lanes {
-        Lanes([v; LANES])
+        Lanes::from_array([v; LANES])
     }
     #[inline(always)]
     fn sqrt(self) -> Lanes {
@@ -289,16 +342,18 @@ impl Real for Lanes {
     }
     #[inline(always)]
     fn is_finite(self) -> Mask {
-        // |x| < inf is false for inf and NaN alike.
-        self.test(Lanes::splat(f32::INFINITY), |a, inf| a.abs() < inf)
+        // |x| <= MAX: false for inf and NaN alike. Not `|x| < inf`, which LLVM
+        // turns into a class test (`llvm.is.fpclass`, merged with a
+        // neighbouring `x > 0`) that x86 computes one lane at a time.
+        self.test(Lanes::splat(f32::MAX), |a, max| a.abs() <= max)
     }
     #[inline(always)]
     fn select(m: Mask, a: Lanes, b: Lanes) -> Lanes {
-        let mut v = b.0;
+        let (mut v, m, a) = (b.to_array(), m.to_array(), a.to_array());
         for k in 0..LANES {
-            v[k] = pick(m.0[k], a.0[k], v[k]);
+            v[k] = pick(m[k], a[k], v[k]);
         }
-        Lanes(v)
+        Lanes::from_array(v)
     }
     #[inline(always)]
     fn any(m: Mask) -> bool {
@@ -398,6 +453,23 @@ impl<T: Real> V3<T> {
     }
 }
 
+impl V3<Lanes> {
+    /// The eight points' coordinates, x, y and z.
+    #[inline(always)]
+    pub fn to_arrays(self) -> [[f32; LANES]; 3] {
+        [self.x.to_array(), self.y.to_array(), self.z.to_array()]
+    }
+    #[inline(always)]
+    pub fn from_arrays([x, y, z]: [[f32; LANES]; 3]) -> V3<Lanes> {
+        V3 { x: Lanes::from_array(x), y: Lanes::from_array(y), z: Lanes::from_array(z) }
+    }
+    /// Point `k` of the eight.
+    #[inline(always)]
+    pub fn lane(self, k: usize) -> Vec3 {
+        Vec3::new(self.x.lane(k), self.y.lane(k), self.z.lane(k))
+    }
+}
+
 impl<T: Real> Add for V3<T> {
     type Output = V3<T>;
     #[inline(always)]
@@ -480,9 +552,9 @@ mod tests {
             let base = Lanes::from_fn(|k| [0.0, 1e-30, 0.01, 0.3, 0.71, 0.95, 0.999_9, 1.0][k]);
             let fast = base.powf(p);
             for k in 0..LANES {
-                let exact = base.0[k].powf(p);
-                let tol = exact * (0.7 * p * base.0[k].max(1e-30).log2().abs() * 2.4e-7 + 1e-6) + 1e-37;
-                assert!((fast.0[k] - exact).abs() <= tol, "{}^{p} = {} vs {exact}", base.0[k], fast.0[k]);
+                let exact = base.lane(k).powf(p);
+                let tol = exact * (0.7 * p * base.lane(k).max(1e-30).log2().abs() * 2.4e-7 + 1e-6) + 1e-37;
+                assert!((fast.lane(k) - exact).abs() <= tol, "{}^{p} = {} vs {exact}", base.lane(k), fast.lane(k));
             }
         }
     }
@@ -492,8 +564,8 @@ mod tests {
         let a = Lanes::from_fn(|k| if k % 2 == 0 { f32::NAN } else { k as f32 });
         let b = Lanes::splat(3.0);
         for k in 0..LANES {
-            assert_eq!(a.max(b).0[k], a.0[k].max(3.0));
-            assert_eq!(a.min(b).0[k], a.0[k].min(3.0));
+            assert_eq!(a.max(b).lane(k), a.lane(k).max(3.0));
+            assert_eq!(a.min(b).lane(k), a.lane(k).min(3.0));
         }
     }
 }

@@ -268,7 +268,7 @@ mod tests {
                     let c = shade(&m, &lights, model, p, n, viewer.at_points(p), None);
                     for (k, (pk, nk)) in points.iter().enumerate() {
                         let one = shade_point(&m, &lights, model, *pk, *nk, viewer.at(*pk));
-                        let eight = Vec3::new(c.x.0[k], c.y.0[k], c.z.0[k]);
+                        let eight = c.lane(k);
                         assert!((one - eight).abs().max_element() <= 2e-5 * one.max_element() + 1e-6, "p={shininess} {model:?} {viewer:?} lane {k}: {one} vs {eight}");
                     }
                 }

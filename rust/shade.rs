@@ -74,17 +74,18 @@ impl ShadeContext<'_> {
         let mut len = 0;
         let mut flush = |batch: &[(usize, LitPoint)]| {
             // Lanes past the batch repeat its first point: lit, not written.
-            let mut lanes = [[Lanes::splat(0.0); 3]; 3];
+            let mut lanes = [[[0.0; LANES]; 3]; 3];
             for k in 0..LANES {
                 let q = &batch[if k < batch.len() { k } else { 0 }].1;
                 for (lane, v) in lanes.iter_mut().zip([q.position, q.normal, q.tint]) {
-                    (lane[0].0[k], lane[1].0[k], lane[2].0[k]) = (v.x, v.y, v.z);
+                    (lane[0][k], lane[1][k], lane[2][k]) = (v.x, v.y, v.z);
                 }
             }
-            let [p, n, t] = lanes.map(|[x, y, z]| V3 { x, y, z });
+            let [p, n, t] = lanes.map(V3::from_arrays);
             let c = self.light_points(batch[0].1.material, p, n, tinted.then_some(t));
+            let c = c.to_arrays();
             for (k, (i, _)) in batch.iter().enumerate() {
-                output(*i, Vec3::new(c.x.0[k], c.y.0[k], c.z.0[k]));
+                output(*i, Vec3::new(c[0][k], c[1][k], c[2][k]));
             }
         };
         for i in 0..count {

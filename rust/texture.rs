@@ -110,7 +110,7 @@ impl Texture {
         let y = (Lanes::splat(1.0) - v) * Lanes::splat(self.height as f32) - Lanes::splat(0.5);
         let mut out = [[0f32; 3]; LANES];
         for (k, o) in out.iter_mut().enumerate() {
-            *o = self.bilinear(x.0[k], y.0[k]);
+            *o = self.bilinear(x.lane(k), y.lane(k));
         }
         V3 { x: Lanes::from_fn(|k| out[k][0]), y: Lanes::from_fn(|k| out[k][1]), z: Lanes::from_fn(|k| out[k][2]) }
     }
@@ -127,7 +127,7 @@ mod tests {
 
     fn at(t: &Texture, u: f32, v: f32) -> [f32; 3] {
         let s = t.sample(Lanes::splat(u), Lanes::splat(v));
-        [s.x.0[0], s.y.0[0], s.z.0[0]]
+        s.lane(0).to_array()
     }
 
     #[test]

@@ -103,8 +103,9 @@ pub struct Deferred {
     len: usize,
     material: u32,
     index: [usize; LANES],
-    p: V3<Lanes>,
-    n: V3<Lanes>,
+    // Arrays, not `Lanes`: written one lane at a time.
+    p: [[f32; LANES]; 3],
+    n: [[f32; LANES]; 3],
 }
 
 impl Default for Deferred {
@@ -115,8 +116,7 @@ impl Default for Deferred {
 
 impl Deferred {
     pub fn new() -> Deferred {
-        let zero = V3::splat(Vec3::ZERO);
-        Deferred { len: 0, material: 0, index: [0; LANES], p: zero, n: zero }
+        Deferred { len: 0, material: 0, index: [0; LANES], p: [[0.0; LANES]; 3], n: [[0.0; LANES]; 3] }
     }
 
     /// Light what is queued with `shader` (the one that deferred it) and write its colour.
@@ -125,15 +125,15 @@ impl Deferred {
         if self.len == 0 {
             return;
         }
-        let (linear, clamped) = shader.light_queued(self.material, self.p, self.n);
+        let (linear, clamped) = shader.light_queued(self.material, V3::from_arrays(self.p), V3::from_arrays(self.n));
         let levels = [quantise_lanes(clamped.x), quantise_lanes(clamped.y), quantise_lanes(clamped.z)];
         for (k, &i) in self.index[..self.len].iter().enumerate() {
             band.rgb[3 * i..3 * i + 3].copy_from_slice(&rgb_bytes(&levels, k));
             if let Some(l) = band.linear.as_deref_mut() {
-                l[3 * i..3 * i + 3].copy_from_slice(&[linear.x.0[k], linear.y.0[k], linear.z.0[k]]);
+                l[3 * i..3 * i + 3].copy_from_slice(&linear.lane(k).to_array());
             }
             if let Some(c) = band.colour.as_deref_mut() {
-                c[3 * i..3 * i + 3].copy_from_slice(&[clamped.x.0[k], clamped.y.0[k], clamped.z.0[k]]);
+                c[3 * i..3 * i + 3].copy_from_slice(&clamped.lane(k).to_array());
             }
         }
         self.len = 0;
@@ -146,11 +146,13 @@ impl Deferred {
             self.flush(shader, band);
         }
         self.material = material;
+        let (p, n) = (p.to_arrays(), n.to_arrays());
         for k in set_lanes(passed) {
             let j = self.len;
             self.index[j] = i + k;
-            (self.p.x.0[j], self.p.y.0[j], self.p.z.0[j]) = (p.x.0[k], p.y.0[k], p.z.0[k]);
-            (self.n.x.0[j], self.n.y.0[j], self.n.z.0[j]) = (n.x.0[k], n.y.0[k], n.z.0[k]);
+            for c in 0..3 {
+                (self.p[c][j], self.n[c][j]) = (p[c][k], n[c][k]);
+            }
             self.len += 1;
             if self.len == LANES {
                 self.flush(shader, band);
@@ -197,7 +199,7 @@ pub fn quantise(c: f32) -> u8 {
 /// they are written, one pixel at a time.
 #[inline(always)]
 pub fn quantise_lanes(c: Lanes) -> [u32; LANES] {
-    let v = (c.max(Lanes::splat(0.0)).min(Lanes::splat(1.0)) * Lanes::splat(255.0) + Lanes::splat(0.5)).0;
+    let v = (c.max(Lanes::splat(0.0)).min(Lanes::splat(1.0)) * Lanes::splat(255.0) + Lanes::splat(0.5)).to_array();
     // SAFETY: every v[k] is finite and in [0.5, 255.5] (max/min map NaN to 0).
     std::array::from_fn(|k| unsafe { v[k].to_int_unchecked::<i32>() } as u32)
 }
@@ -217,7 +219,7 @@ fn load(buf: &[f32], valid: Mask, fill: f32) -> Lanes {
     match buf.get(..LANES) {
         Some(full) => Lanes::select(valid, Lanes::from_fn(|k| full[k]), Lanes::splat(fill)),
         // Valid lanes lie within the buffer: only lanes past its end are missing.
-        None => Lanes::from_fn(|k| if valid.0[k] != 0 { buf[k] } else { fill }),
+        None => Lanes::from_fn(|k| if valid.lane(k) { buf[k] } else { fill }),
     }
 }
 
@@ -327,9 +329,9 @@ fn step<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mut Band, queue
     match band.zbuf.get_mut(i..i + LANES) {
         Some(out) => {
             let kept = Lanes::from_fn(|k| out[k]);
-            out.copy_from_slice(&Lanes::select(pass, z, kept).0);
+            out.copy_from_slice(&Lanes::select(pass, z, kept).to_array());
         }
-        None => set_lanes(passed).for_each(|k| band.zbuf[i + k] = z.0[k]),
+        None => set_lanes(passed).for_each(|k| band.zbuf[i + k] = z.lane(k)),
     }
     let (inv_q, b) = if inputs.need_q {
         let inv_q = Lanes::splat(1.0) / s.q.at_lanes(fx, fy);
@@ -361,19 +363,19 @@ fn step<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mut Band, queue
     for k in set_lanes(passed) {
         let i = i + k;
         if let (Some(l), Some((linear, _, _))) = (band.linear.as_deref_mut(), shaded) {
-            l[3 * i..3 * i + 3].copy_from_slice(&[linear.x.0[k], linear.y.0[k], linear.z.0[k]]);
+            l[3 * i..3 * i + 3].copy_from_slice(&linear.lane(k).to_array());
         }
         if let (Some(d), Some(v)) = (band.depth.as_deref_mut(), view_depth) {
-            d[i] = v.0[k];
+            d[i] = v.lane(k);
         }
         if let Some(ids) = band.ids.as_deref_mut() {
             ids[i] = tri.id();
         }
         if let Some(out) = band.bary.as_deref_mut() {
-            out[3 * i..3 * i + 3].copy_from_slice(&[b[0].0[k], b[1].0[k], b[2].0[k]]);
+            out[3 * i..3 * i + 3].copy_from_slice(&[b[0].lane(k), b[1].lane(k), b[2].lane(k)]);
         }
         if let (Some(c), Some((_, _, clamped))) = (band.colour.as_deref_mut(), shaded) {
-            c[3 * i..3 * i + 3].copy_from_slice(&[clamped.x.0[k], clamped.y.0[k], clamped.z.0[k]]);
+            c[3 * i..3 * i + 3].copy_from_slice(&clamped.lane(k).to_array());
         }
     }
 }

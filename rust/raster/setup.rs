@@ -3,7 +3,7 @@
 //! planes that the span walker evaluates at pixel centres for perspective-
 //! correct barycentrics and depth.
 
-use crate::lanes::{Lanes, Mask, LANES};
+use crate::lanes::{Lanes, Mask, Real, LANES};
 use glam::{DVec3, DVec4};
 
 /// Sub-pixel precision: 8 bits, as GL implementations and Direct3D use.
@@ -267,7 +267,7 @@ impl LaneWalker {
     pub fn next_row(&mut self) -> Mask {
         let [e0, e1, e2] = &mut self.e;
         // Sign bits: a lane is covered where no edge function is negative.
-        let covered = Mask(std::array::from_fn(|k| !((e0[k] | e1[k] | e2[k]) >> 31) as u32)) & self.cols;
+        let covered = Mask::from_array(std::array::from_fn(|k| !((e0[k] | e1[k] | e2[k]) >> 31) as u32)) & self.cols;
         for (e, step) in self.e.iter_mut().zip(self.step) {
             e.iter_mut().for_each(|v| *v += step);
         }
@@ -294,7 +294,7 @@ impl Plane {
     /// `at` for a span step's pixels of one row.
     #[inline(always)]
     pub fn at_lanes(&self, x: Lanes, y: f32) -> Lanes {
-        Lanes::from_fn(|k| self.at(x.0[k], y))
+        Lanes::splat(self.at_origin + self.dy * y) + Lanes::splat(self.dx) * x
     }
 }
 
@@ -511,8 +511,8 @@ mod tests {
                         let again = if y >= mid { Some(mid_rows.next_row()) } else { None };
                         for k in 0..LANES {
                             let covered = (x0..x1).contains(&(*x + k as i32));
-                            assert_eq!(mask.0[k] != 0, covered, "row {y}, lane {k} of column {x}: span {:?}", (x0, x1));
-                            assert!(again.is_none_or(|m| (m.0[k] != 0) == covered), "row {y} from row {mid}, lane {k}");
+                            assert_eq!(mask.lane(k), covered, "row {y}, lane {k} of column {x}: span {:?}", (x0, x1));
+                            assert!(again.is_none_or(|m| (m.lane(k)) == covered), "row {y} from row {mid}, lane {k}");
                         }
                         assert!(x0 >= x1 || (x0 >= *x && x1 <= *x + LANES as i32), "span {:?} outside the lanes from {x}", (x0, x1));
                     }
