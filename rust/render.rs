@@ -16,7 +16,7 @@ use crate::lighting::{Lights, SpecularModel, Viewer};
 use crate::mesh::Mesh;
 use crate::outputs;
 use crate::normals::face_normal;
-use crate::raster::scan::{scan_triangle, Band, Deferred};
+use crate::raster::scan::{background_rgb, scan_triangle, Band, Deferred};
 use crate::raster::setup::{prepare, to_window, Needs, Prepared, ATTRIBUTES};
 use crate::refraction::Glass;
 use crate::supersample;
@@ -578,8 +578,8 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
     let settings = &RenderSettings { linear: want_linear || has_glass, depth: want_depth || has_glass, ..settings.clone() };
     let mut layers = has_glass.then(|| [Layer::new(width * height), Layer::new(width * height)]);
     let pixels = width * height;
+    let mut rgb = background_rgb(width, height, BAND_ROWS, scene.background);
     // Zeroed allocations (fresh pages, or a memset of reused ones); the bands clear them in parallel.
-    let mut rgb = vec![0u8; 3 * pixels];
     // The depth buffer of an earlier render, cleared by the bands like a new one.
     let mut zbuf = std::mem::take(&mut *SPARE_ZBUF.lock().unwrap_or_else(|e| e.into_inner()));
     zbuf.resize(pixels, 0.0);

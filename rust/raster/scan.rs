@@ -32,9 +32,33 @@ pub struct Band<'a> {
     pub colour: Option<&'a mut [f32]>,
 }
 
+/// A `width` x `height` 8-bit RGB buffer cleared to `background`, its
+/// bands of `band_rows` rows on the thread pool's threads. Not `vec![0; n]`
+/// then a fill: for a buffer this size the allocator hands back freed memory
+/// and zeroes it with one thread's memset, a serial pass over the frame
+/// (about 9% of the instructions of a 960-triangle sphere's flat frame at
+/// 1080p, docs/profile.md, fifth round).
+pub fn background_rgb(width: usize, height: usize, band_rows: usize, background: Vec3) -> Vec<u8> {
+    use rayon::prelude::*;
+    let n = 3 * width * height;
+    let row: Vec<u8> = background.to_array().map(quantise).into_iter().cycle().take(3 * width).collect();
+    let mut rgb = Vec::with_capacity(n);
+    rgb.spare_capacity_mut()[..n].par_chunks_mut(3 * width * band_rows).for_each(|band| {
+        for r in band.chunks_exact_mut(3 * width) {
+            for (out, &v) in r.iter_mut().zip(&row) {
+                out.write(v);
+            }
+        }
+    });
+    // SAFETY: the loop wrote all n bytes: every band is whole rows of 3 * width.
+    unsafe { rgb.set_len(n) };
+    rgb
+}
+
 impl Band<'_> {
-    /// Clear to the background: colour, the far depth 1, and `inf` view
-    /// depth. The buffers arrive zeroed, so a black background costs nothing.
+    /// Clear to the background (all but the colour, which `background_rgb`
+    /// makes cleared): the far depth 1, and `inf` view depth. The other
+    /// buffers arrive zeroed, so a black background costs them nothing.
     pub fn clear(&mut self, background: Vec3) {
         fn fill<T: Copy + PartialEq + Default>(buf: &mut [T], px: [T; 3], width: usize) {
             if px == [T::default(); 3] {
@@ -45,7 +69,6 @@ impl Band<'_> {
                 r.copy_from_slice(&row);
             }
         }
-        fill(self.rgb, background.to_array().map(quantise), self.width);
         self.zbuf.fill(1.0);
         if let Some(l) = self.linear.as_deref_mut() {
             fill(l, background.to_array(), self.width);
