@@ -579,10 +579,10 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
     let mut layers = has_glass.then(|| [Layer::new(width * height), Layer::new(width * height)]);
     let pixels = width * height;
     let mut rgb = background_rgb(width, height, BAND_ROWS, scene.background);
-    // Zeroed allocations (fresh pages, or a memset of reused ones); the bands clear them in parallel.
     // The depth buffer of an earlier render, cleared by the bands like a new one.
     let mut zbuf = std::mem::take(&mut *SPARE_ZBUF.lock().unwrap_or_else(|e| e.into_inner()));
     zbuf.resize(pixels, 0.0);
+    // Zeroed allocations (fresh pages, or a memset of reused ones); the bands clear them in parallel.
     let mut linear = settings.linear.then(|| vec![0f32; 3 * pixels]);
     let mut depth = settings.depth.then(|| vec![0f32; pixels]);
     // The barycentrics of mirrored instances and the normal map are finished from the ids (outputs.rs).

@@ -108,9 +108,10 @@ impl Texture {
         // Texel centres at (i + 1/2) / width; v = 0 is the bottom row.
         let x = u * Lanes::splat(self.width as f32) - Lanes::splat(0.5);
         let y = (Lanes::splat(1.0) - v) * Lanes::splat(self.height as f32) - Lanes::splat(0.5);
+        let (x, y) = (x.to_array(), y.to_array());
         let mut out = [[0f32; 3]; LANES];
         for (k, o) in out.iter_mut().enumerate() {
-            *o = self.bilinear(x.lane(k), y.lane(k));
+            *o = self.bilinear(x[k], y[k]);
         }
         V3 { x: Lanes::from_fn(|k| out[k][0]), y: Lanes::from_fn(|k| out[k][1]), z: Lanes::from_fn(|k| out[k][2]) }
     }

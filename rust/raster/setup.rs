@@ -512,7 +512,7 @@ mod tests {
                         for k in 0..LANES {
                             let covered = (x0..x1).contains(&(*x + k as i32));
                             assert_eq!(mask.lane(k), covered, "row {y}, lane {k} of column {x}: span {:?}", (x0, x1));
-                            assert!(again.is_none_or(|m| (m.lane(k)) == covered), "row {y} from row {mid}, lane {k}");
+                            assert!(again.is_none_or(|m| m.lane(k) == covered), "row {y} from row {mid}, lane {k}");
                         }
                         assert!(x0 >= x1 || (x0 >= *x && x1 <= *x + LANES as i32), "span {:?} outside the lanes from {x}", (x0, x1));
                     }
