@@ -6,7 +6,7 @@
 //! render to this floor is what triangle setup, span walking, the depth
 //! test and interpolation cost on top.
 
-use crate::lanes::{Lanes, LANES, V3};
+use crate::lanes::{LANES, V3};
 use crate::light::Material;
 use crate::lighting::{shade, Lights, SpecularModel, Viewer};
 use crate::raster::scan::{quantise_lanes, rgb_bytes};
@@ -47,9 +47,7 @@ impl ShadeInputs {
 #[inline(always)]
 fn pass(inputs: &ShadeInputs, m: &Material, lights: &Lights, model: SpecularModel, viewer: Viewer, rgb: &mut [u8], first: usize) {
     for (k, out) in rgb.chunks_exact_mut(3 * LANES).enumerate() {
-        let (p, n) = (&inputs.p[first + k], &inputs.n[first + k]);
-        let p = V3 { x: Lanes::from_array(p[0]), y: Lanes::from_array(p[1]), z: Lanes::from_array(p[2]) };
-        let n = V3 { x: Lanes::from_array(n[0]), y: Lanes::from_array(n[1]), z: Lanes::from_array(n[2]) };
+        let (p, n) = (V3::from_arrays(inputs.p[first + k]), V3::from_arrays(inputs.n[first + k]));
         let c = shade(m, lights, model, p, n, viewer.at_points(p), None).clamp01();
         let levels = [quantise_lanes(c.x), quantise_lanes(c.y), quantise_lanes(c.z)];
         for l in 0..LANES {
