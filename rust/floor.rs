@@ -9,7 +9,7 @@
 use crate::lanes::{LANES, V3};
 use crate::light::Material;
 use crate::lighting::{shade, Lights, SpecularModel, Viewer};
-use crate::raster::scan::{quantise_lanes, rgb_bytes};
+use crate::raster::scan::rgb_levels;
 use crate::isa::{on_isa, Isa};
 use crate::render::thread_pool;
 use crate::error::Result;
@@ -49,10 +49,7 @@ fn pass(inputs: &ShadeInputs, m: &Material, lights: &Lights, model: SpecularMode
     for (k, out) in rgb.chunks_exact_mut(3 * LANES).enumerate() {
         let (p, n) = (V3::from_arrays(inputs.p[first + k]), V3::from_arrays(inputs.n[first + k]));
         let c = shade(m, lights, model, p, n, viewer.at_points(p), None).clamp01();
-        let levels = [quantise_lanes(c.x), quantise_lanes(c.y), quantise_lanes(c.z)];
-        for l in 0..LANES {
-            out[3 * l..3 * l + 3].copy_from_slice(&rgb_bytes(&levels, l));
-        }
+        out.copy_from_slice(&rgb_levels(c));
     }
 }
 

@@ -161,6 +161,9 @@ impl Mask {
     pub fn any(self) -> bool {
         self.bits() != 0
     }
+    /// `bits` of a mask with every lane set.
+    pub const ALL_BITS: u32 = (1 << LANES) - 1;
+
     /// Bit k set where lane k is, which the span loop walks set bit by set
     /// bit. On x86-64 two SSE movemasks (every x86-64 CPU has SSE; LLVM does
     /// not find them in the portable loop, which it scalarises lane by lane).

@@ -149,9 +149,11 @@ impl Deferred {
             return;
         }
         let (linear, clamped) = shader.light_queued(self.material, V3::from_arrays(self.p), V3::from_arrays(self.n));
+        // Scattered pixels, written one at a time from the levels' lanes
+        // (fewer instructions than gathering `rgb_levels` first, bunny and sphere, Phong).
         let levels = [quantise_lanes(clamped.x), quantise_lanes(clamped.y), quantise_lanes(clamped.z)];
         for (k, &i) in self.index[..self.len].iter().enumerate() {
-            band.rgb[3 * i..3 * i + 3].copy_from_slice(&rgb_bytes(&levels, k));
+            band.rgb[3 * i..3 * i + 3].copy_from_slice(&[levels[0][k] as u8, levels[1][k] as u8, levels[2][k] as u8]);
             if let Some(l) = band.linear.as_deref_mut() {
                 l[3 * i..3 * i + 3].copy_from_slice(&linear.lane(k).to_array());
             }
@@ -217,20 +219,34 @@ pub fn quantise(c: f32) -> u8 {
 }
 
 /// `quantise` of each lane, computed as vector code: the clamp leaves
-/// [0.5, 255.5], where the unchecked conversion is exact truncation. The
-/// levels stay 32-bit lanes (one vector conversion): narrowed to bytes as
-/// they are written, one pixel at a time.
+/// [0.5, 255.5], where the unchecked conversion is exact truncation.
 #[inline(always)]
-pub fn quantise_lanes(c: Lanes) -> [u32; LANES] {
+fn quantise_lanes(c: Lanes) -> [u32; LANES] {
     let v = (c.max(Lanes::splat(0.0)).min(Lanes::splat(1.0)) * Lanes::splat(255.0) + Lanes::splat(0.5)).to_array();
     // SAFETY: every v[k] is finite and in [0.5, 255.5] (max/min map NaN to 0).
     std::array::from_fn(|k| unsafe { v[k].to_int_unchecked::<i32>() } as u32)
 }
 
-/// The bytes of pixel `k` of a step's quantised levels.
+/// A step's colours quantised to 8-bit RGB, pixel `k` at bytes `3k..3k + 3`,
+/// as the frame buffer holds them: a whole step is then one 24-byte copy.
+/// The three levels of a pixel are packed into one 32-bit lane and the
+/// lanes' low three bytes gathered, which LLVM compiles to shifts and
+/// shuffles, not 24 byte extracts.
 #[inline(always)]
-pub fn rgb_bytes(levels: &[[u32; LANES]; 3], k: usize) -> [u8; 3] {
-    [levels[0][k] as u8, levels[1][k] as u8, levels[2][k] as u8]
+pub fn rgb_levels(c: V3<Lanes>) -> [u8; 3 * LANES] {
+    let [r, g, b] = [quantise_lanes(c.x), quantise_lanes(c.y), quantise_lanes(c.z)];
+    let packed: [u32; LANES] = std::array::from_fn(|k| r[k] | g[k] << 8 | b[k] << 16);
+    std::array::from_fn(|j| (packed[j / 3] >> (8 * (j % 3))) as u8)
+}
+
+/// Write the pixels `i + k` set in `passed` of a step's `rgb_levels`: a
+/// full step as one copy, the others pixel by pixel.
+#[inline(always)]
+fn write_rgb(rgb: &mut [u8], i: usize, passed: u32, levels: &[u8; 3 * LANES]) {
+    match rgb.get_mut(3 * i..3 * (i + LANES)) {
+        Some(out) if passed == Mask::ALL_BITS => out.copy_from_slice(levels),
+        _ => set_lanes(passed).for_each(|k| rgb[3 * (i + k)..3 * (i + k) + 3].copy_from_slice(&levels[3 * k..3 * k + 3])),
+    }
 }
 
 /// The lanes of `buf` set in `valid`, the others `fill`. Where `buf` holds
@@ -266,11 +282,11 @@ fn set_lanes(mut bits: u32) -> impl Iterator<Item = usize> {
 fn shade_step<T, S: SpanShader<T>>(tri: &T, shader: &S, px: &Pixels, linear: bool) -> Shading {
     // Inlined, the linear colour that is dropped is never computed (Gouraud's second mix).
     let (linear, clamped) = if linear { shader.shade(tri, px) } else { (V3::splat(Vec3::ZERO), shader.shade(tri, px).1) };
-    (linear, [quantise_lanes(clamped.x), quantise_lanes(clamped.y), quantise_lanes(clamped.z)], clamped)
+    (linear, rgb_levels(clamped), clamped)
 }
 
 /// A step's shading: `shade_step`'s linear colour, levels and clamped colour.
-type Shading = (V3<Lanes>, [[u32; LANES]; 3], V3<Lanes>);
+type Shading = (V3<Lanes>, [u8; 3 * LANES], V3<Lanes>);
 
 /// What a triangle's steps share: decided once a triangle.
 struct StepInputs {
@@ -373,10 +389,7 @@ fn step<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mut Band, queue
         (None, None) => Some(shade_step(tri, shader, &px, inputs.want_linear)),
     };
     if let Some((_, levels, _)) = shaded {
-        for k in set_lanes(passed) {
-            let i = i + k;
-            band.rgb[3 * i..3 * i + 3].copy_from_slice(&rgb_bytes(&levels, k));
-        }
+        write_rgb(band.rgb, i, passed, &levels);
     }
     if !inputs.extras {
         return;
