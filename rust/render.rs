@@ -358,8 +358,9 @@ impl Assembly<'_> {
         let Some(corners) = self.corners(f, idx) else { return };
         let positions = corners.positions;
         let uv = |k: usize| self.mesh.uvs.as_ref().map_or([0.0; 2], |t| t[idx[k]].map(f64::from));
-        let attr = |k: usize| {
-            let (p, [u, v]) = (positions[k], uv(k));
+        // Attributes 0..3 are the world position, or Gouraud's colours (`Needs::colour`).
+        let attr = |k: usize, p: Vec3| {
+            let [u, v] = uv(k);
             [p.x as f64, p.y as f64, p.z as f64, self.verts.view_depth[idx[k]], u, v]
         };
         let mut counted = false;
@@ -379,14 +380,22 @@ impl Assembly<'_> {
             }
             // The passes want the outward normal of back faces too: never flipped.
             let (a, b, face_normal) = shade::inputs(mode, self.ctx, &corners, p.front || transparent, textured);
+            // Untextured Gouraud reads its clamped vertex colours `a` through
+            // planes (`GouraudShader`), the weights only for the linear output.
+            let gouraud = mode == ShadingMode::Gouraud && !textured;
             let needs = Needs {
-                weights: mode != ShadingMode::Flat || self.settings.bary || self.settings.normals,
+                weights: (mode != ShadingMode::Flat && !gouraud) || (gouraud && self.settings.linear) || self.settings.bary || self.settings.normals,
                 position: mode == ShadingMode::Phong && !transparent,
+                colour: gouraud,
                 view_depth: self.settings.depth || transparent,
                 uv: textured,
             };
             // Only the planes asked for read the attributes.
-            let attrs = if needs.position || needs.view_depth || needs.uv { [attr(0), attr(1), attr(2)] } else { [[0.0; ATTRIBUTES]; 3] };
+            let attrs = match (needs.colour, needs.position || needs.view_depth || needs.uv) {
+                (true, _) => [attr(0, a[0]), attr(1, a[1]), attr(2, a[2])],
+                (false, true) => [attr(0, positions[0]), attr(1, positions[1]), attr(2, positions[2])],
+                (false, false) => [[0.0; ATTRIBUTES]; 3],
+            };
             let tinted = corners.tints.is_some();
             if mode == ShadingMode::Flat && !textured {
                 out.flat.push((out.tris.len() as u32, shade::flat_point(self.ctx, &corners, p.front)));

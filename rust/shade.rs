@@ -5,7 +5,7 @@
 use crate::light::Material;
 use crate::lanes::{Lanes, Real, LANES, V3};
 use crate::lighting::{shade, shade_point, Lights, SpecularModel, Viewer};
-use crate::raster::scan::{Pixels, Shaded, SpanShader, UV};
+use crate::raster::scan::{Pixels, Shaded, SpanShader, GOURAUD_COLOUR, UV};
 use crate::raster::setup::Setup;
 use glam::Vec3;
 
@@ -284,11 +284,19 @@ fn mix(v: &[Vec3; 3], b: &[Lanes; 3]) -> V3<Lanes> {
     V3::splat(v[0]).scale(b[0]) + V3::splat(v[1]).scale(b[1]) + V3::splat(v[2]).scale(b[2])
 }
 
+/// Gouraud's clamped vertex colours are interpolated through planes of
+/// their own (`GOURAUD_COLOUR`), perspective-correct as the weights are: a
+/// plane and a product a channel per step, not the weights and their mix.
+/// The linear output mixes the unclamped colours with the weights.
 impl SpanShader<Triangle> for GouraudShader {
-    const WEIGHTS: bool = true;
+    const WEIGHTS: bool = false;
+    const LINEAR_WEIGHTS: bool = true;
+    const INV_Q: bool = true;
     #[inline(always)]
     fn shade(&self, t: &Triangle, px: &Pixels) -> (V3<Lanes>, V3<Lanes>) {
-        (mix(&t.b, &px.b), mix(&t.a, &px.b))
+        // Clamped again: the planes' rounding can leave a colour of 1 a little above it.
+        let [r, g, b] = GOURAUD_COLOUR;
+        (mix(&t.b, &px.b), V3 { x: px.attribute(r), y: px.attribute(g), z: px.attribute(b) }.clamp01())
     }
 }
 

@@ -11,6 +11,9 @@ use glam::Vec3;
 
 /// Where in `VertexAttributes` the view depth is; world position is 0..3.
 pub const VIEW_DEPTH: usize = 3;
+/// Where Gouraud's clamped vertex colours are: in the world position's
+/// place, which Gouraud does not read.
+pub const GOURAUD_COLOUR: [usize; 3] = [0, 1, 2];
 /// Where the texture coordinates u and v are.
 pub const UV: [usize; 2] = [4, 5];
 
@@ -92,8 +95,15 @@ impl Band<'_> {
 /// vertices' perspective-correct weights: the unclamped linear colour and
 /// the colour to quantise (clamped as SPEC.md says per mode).
 pub trait SpanShader<T>: Sync {
-    /// Whether the shader reads `Pixels::b` (so the walker must compute `1 / q`).
+    /// Whether the shader's colour reads `Pixels::b` (so the walker must compute `1 / q` and the weights).
     const WEIGHTS: bool;
+    /// Whether its linear colour reads `Pixels::b` where its colour does
+    /// not (Gouraud's unclamped vertex colours): the weights are computed
+    /// for a step only where the linear output is wanted.
+    const LINEAR_WEIGHTS: bool = false;
+    /// Whether it reads `Pixels::inv_q` where it reads no weights (an
+    /// attribute through its own plane).
+    const INV_Q: bool = false;
     /// Whether its colour is one for the whole triangle (flat): then it is
     /// shaded and quantised once, not every span step.
     const UNIFORM: bool = false;
@@ -290,6 +300,9 @@ type Shading = (V3<Lanes>, [u8; 3 * LANES], V3<Lanes>);
 
 /// What a triangle's steps share: decided once a triangle.
 struct StepInputs {
+    /// The weights `Pixels::b`, and with them `1 / q`.
+    need_b: bool,
+    /// `1 / q` alone.
     need_q: bool,
     want_linear: bool,
     /// Outputs beyond colour and depth test.
@@ -312,8 +325,10 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
     }
     let want_linear = band.linear.is_some();
     let zero = Lanes::splat(0.0);
+    let need_b = S::WEIGHTS || (S::LINEAR_WEIGHTS && want_linear) || band.bary.is_some();
     let inputs = StepInputs {
-        need_q: S::WEIGHTS || band.depth.is_some() || band.bary.is_some(),
+        need_b,
+        need_q: need_b || S::INV_Q || band.depth.is_some(),
         want_linear,
         extras: want_linear || band.depth.is_some() || band.ids.is_some() || band.bary.is_some() || band.colour.is_some(),
         uniform: if S::UNIFORM { Some(shade_step(tri, shader, &Pixels { setup: s, fx: zero, fy: 0.0, inv_q: zero, b: [zero; 3] }, true)) } else { None },
@@ -372,12 +387,8 @@ fn step<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mut Band, queue
         }
         None => set_lanes(passed).for_each(|k| band.zbuf[i + k] = z.lane(k)),
     }
-    let (inv_q, b) = if inputs.need_q {
-        let inv_q = Lanes::splat(1.0) / s.q.at_lanes(fx, fy);
-        (inv_q, [s.u[0].at_lanes(fx, fy) * inv_q, s.u[1].at_lanes(fx, fy) * inv_q, s.u[2].at_lanes(fx, fy) * inv_q])
-    } else {
-        (zero, [zero; 3])
-    };
+    let inv_q = if inputs.need_q { Lanes::splat(1.0) / s.q.at_lanes(fx, fy) } else { zero };
+    let b = if inputs.need_b { [s.u[0].at_lanes(fx, fy) * inv_q, s.u[1].at_lanes(fx, fy) * inv_q, s.u[2].at_lanes(fx, fy) * inv_q] } else { [zero; 3] };
     let px = Pixels { setup: s, fx, fy, inv_q, b };
     // The colour now, or (deferred) when the queue is lit.
     let shaded = match (inputs.uniform, shader.deferred(tri, &px)) {

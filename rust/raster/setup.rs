@@ -392,6 +392,9 @@ pub struct Needs {
     pub weights: bool,
     /// The world position planes (Phong).
     pub position: bool,
+    /// Gouraud's clamped vertex colours, which the caller puts in the
+    /// position's place (`scan::GOURAUD_COLOUR`): planes of the same three attributes.
+    pub colour: bool,
     /// The view depth plane and `q` (the depth output).
     pub view_depth: bool,
     /// The texture coordinate planes (a textured material).
@@ -456,13 +459,13 @@ impl Prepared {
             attr: [none; ATTRIBUTES],
             front: self.front,
         };
-        if needs.weights || needs.position || needs.view_depth || needs.uv {
+        if needs.weights || needs.position || needs.colour || needs.view_depth || needs.uv {
             setup.q = plane(inv_w);
         }
         if needs.weights {
             setup.u = [weight(0), weight(1), weight(2)];
         }
-        if needs.position {
+        if needs.position || needs.colour {
             setup.attr[0] = attr(0);
             setup.attr[1] = attr(1);
             setup.attr[2] = attr(2);
@@ -496,7 +499,7 @@ mod tests {
         let mut count = vec![0u32; (w * h) as usize];
         let mut narrow = 0;
         for t in tris {
-            let Some(s) = prepare(*t, B, w, h, false).map(|p| p.finish(&A, Needs { weights: true, position: true, view_depth: true, uv: true })) else { continue };
+            let Some(s) = prepare(*t, B, w, h, false).map(|p| p.finish(&A, Needs { weights: true, position: true, colour: false, view_depth: true, uv: true })) else { continue };
             let c = &s.coverage;
             // The lane masks from the first row, and from the middle row (where a band may start).
             let mid = (c.first_row + c.last_row) / 2;
