@@ -358,11 +358,6 @@ impl Assembly<'_> {
         let Some(corners) = self.corners(f, idx) else { return };
         let positions = corners.positions;
         let uv = |k: usize| self.mesh.uvs.as_ref().map_or([0.0; 2], |t| t[idx[k]].map(f64::from));
-        // Attributes 0..3 are the world position, or Gouraud's colours (`Needs::colour`).
-        let attr = |k: usize, p: Vec3| {
-            let [u, v] = uv(k);
-            [p.x as f64, p.y as f64, p.z as f64, self.verts.view_depth[idx[k]], u, v]
-        };
         let mut counted = false;
         let id = self.first_id + f as u32;
         // Transparent triangles go to the transparent passes, which read Phong's normals.
@@ -390,12 +385,15 @@ impl Assembly<'_> {
                 view_depth: self.settings.depth || transparent,
                 uv: textured,
             };
-            // Only the planes asked for read the attributes.
-            let attrs = match (needs.colour, needs.position || needs.view_depth || needs.uv) {
-                (true, _) => [attr(0, a[0]), attr(1, a[1]), attr(2, a[2])],
-                (false, true) => [attr(0, positions[0]), attr(1, positions[1]), attr(2, positions[2])],
-                (false, false) => [[0.0; ATTRIBUTES]; 3],
+            // Only the planes asked for read the attributes, and only those are
+            // gathered. Attributes 0..3 are the world position, or Gouraud's colours.
+            let corner = |k: usize| {
+                let p = if needs.colour { a[k] } else { positions[k] };
+                let [u, v] = if needs.uv { uv(k) } else { [0.0; 2] };
+                let view_depth = if needs.view_depth { self.verts.view_depth[idx[k]] } else { 0.0 };
+                [p.x as f64, p.y as f64, p.z as f64, view_depth, u, v]
             };
+            let attrs = if needs.position || needs.colour || needs.view_depth || needs.uv { [corner(0), corner(1), corner(2)] } else { [[0.0; ATTRIBUTES]; 3] };
             let tinted = corners.tints.is_some();
             if mode == ShadingMode::Flat && !textured {
                 out.flat.push((out.tris.len() as u32, shade::flat_point(self.ctx, &corners, p.front)));
