@@ -290,7 +290,7 @@ fn set_lanes(mut bits: u32) -> impl Iterator<Item = usize> {
 /// its instruction set) however many shaders share that loop.
 #[inline(always)]
 fn shade_step<T, S: SpanShader<T>>(tri: &T, shader: &S, px: &Pixels, linear: bool) -> Shading {
-    // Inlined, the linear colour that is dropped is never computed (Gouraud's second mix).
+    // Inlined, the linear colour that is dropped is never computed (Gouraud's mix of its unclamped colours).
     let (linear, clamped) = if linear { shader.shade(tri, px) } else { (V3::splat(Vec3::ZERO), shader.shade(tri, px).1) };
     (linear, rgb_levels(clamped), clamped)
 }
