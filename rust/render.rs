@@ -17,7 +17,7 @@ use crate::mesh::Mesh;
 use crate::outputs;
 use crate::normals::face_normal;
 use crate::raster::scan::{background_rgb, scan_triangle, Band, Deferred};
-use crate::raster::setup::{prepare, to_window, Needs, Prepared, ATTRIBUTES};
+use crate::raster::setup::{prepare, to_window, Prepared, ATTRIBUTES};
 use crate::refraction::Glass;
 use crate::supersample;
 use crate::shade::{self, Corners, FlatShader, LitPoint, GouraudShader, PhongShader, ShadeContext, ShadingMode, TexturedShader, Triangle};
@@ -280,7 +280,7 @@ impl Assembly<'_> {
         let window = &self.verts.window;
         // Inside every clip plane (the common case): nothing to clip, and prepare culls what is off screen.
         if let (Some(a), Some(b), Some(c)) = (window[idx[0]], window[idx[1]], window[idx[2]]) {
-            if let Some(p) = prepare([a, b, c], [DVec3::X, DVec3::Y, DVec3::Z], w, h, cull) {
+            if let Some(p) = prepare([a, b, c], None, w, h, cull) {
                 self.emit(f, &idx, std::slice::from_ref(&p), out);
             }
             return;
@@ -296,7 +296,7 @@ impl Assembly<'_> {
         for k in 1..n.saturating_sub(1) {
             let piece = [poly[0], poly[k], poly[k + 1]];
             let win = piece.map(|v| to_window(v.clip, w as f64, h as f64));
-            if let Some(p) = prepare(win, piece.map(|v| v.bary), w, h, cull) {
+            if let Some(p) = prepare(win, Some(piece.map(|v| v.bary)), w, h, cull) {
                 pieces[count] = p;
                 count += 1;
             }
@@ -343,6 +343,7 @@ impl Assembly<'_> {
     /// auto, where they are worth computing. On a piece of fewer than
     /// `adaptive::MIN_PIXELS` pixels Phong costs less than the bounds would
     /// (and is exact), so auto draws it in Phong without them.
+    #[inline(always)]
     fn bounds_for(&self, corners: &Corners, piece: &Prepared) -> Option<ErrorBounds> {
         if self.settings.error_bounds || (self.mode == ShadingMode::Auto && piece.pixel_area() >= adaptive::MIN_PIXELS) {
             Some(adaptive::error_bounds(self.ctx, corners, piece.front))
@@ -379,7 +380,6 @@ impl Assembly<'_> {
             // planes (`GouraudShader`), the weights only for the linear output.
             let gouraud = mode == ShadingMode::Gouraud && !textured;
             let needs = Needs {
-                weights: (mode != ShadingMode::Flat && !gouraud) || (gouraud && self.settings.linear) || self.settings.bary || self.settings.normals,
                 position: mode == ShadingMode::Phong && !transparent,
                 colour: gouraud,
                 view_depth: self.settings.depth || transparent,
@@ -398,9 +398,24 @@ impl Assembly<'_> {
             if mode == ShadingMode::Flat && !textured {
                 out.flat.push((out.tris.len() as u32, shade::flat_point(self.ctx, &corners, p.front)));
             }
-            out.push(Triangle { setup: p.finish(&attrs, needs), a, b, face_normal, material: corners.material, mode, transparent, tinted, textured, id });
+            out.push(Triangle { setup: p.finish(&attrs), a, b, face_normal, material: corners.material, mode, transparent, tinted, textured, id });
         }
     }
+}
+
+/// Which attributes a triangle's pixels read, and so which of them setup
+/// gathers (the planes of the others are computed from zeros, and never read).
+#[derive(Clone, Copy, Debug)]
+struct Needs {
+    /// The world position (Phong).
+    position: bool,
+    /// Gouraud's clamped vertex colours, in the position's place
+    /// (`scan::GOURAUD_COLOUR`): planes of the same three attributes.
+    colour: bool,
+    /// The view depth (the depth output).
+    view_depth: bool,
+    /// The texture coordinates (a textured material).
+    uv: bool,
 }
 
 /// Set up triangles `faces` into `work`, and light its flat triangles.

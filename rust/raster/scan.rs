@@ -211,7 +211,7 @@ impl Pixels<'_> {
     /// Attribute `j` of `VertexAttributes`, interpolated perspective-correctly.
     #[inline(always)]
     pub fn attribute(&self, j: usize) -> Lanes {
-        self.setup.attr[j].at_lanes(self.fx, self.fy) * self.inv_q
+        self.setup.attr(j).at_lanes(self.fx, self.fy) * self.inv_q
     }
 }
 
@@ -369,7 +369,7 @@ fn step<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mut Band, queue
     // below 2^24 add exactly), then the same roundings as `Plane::at`'s callers.
     let x_f = x as i32 as f32;
     let fx = Lanes::from_fn(|k| (x_f + k as f32) + 0.5 - ox);
-    let z = s.z.at_lanes(fx, fy);
+    let z = s.z().at_lanes(fx, fy);
     // The `less` test, written so that a NaN depth fails it too;
     // lanes not covered compare against -inf and fail.
     let pass = z.lt(load(&band.zbuf[i..], valid, f32::NEG_INFINITY));
@@ -387,8 +387,8 @@ fn step<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mut Band, queue
         }
         None => set_lanes(passed).for_each(|k| band.zbuf[i + k] = z.lane(k)),
     }
-    let inv_q = if inputs.need_q { Lanes::splat(1.0) / s.q.at_lanes(fx, fy) } else { zero };
-    let b = if inputs.need_b { [s.u[0].at_lanes(fx, fy) * inv_q, s.u[1].at_lanes(fx, fy) * inv_q, s.u[2].at_lanes(fx, fy) * inv_q] } else { [zero; 3] };
+    let inv_q = if inputs.need_q { Lanes::splat(1.0) / s.q().at_lanes(fx, fy) } else { zero };
+    let b = if inputs.need_b { [s.u(0).at_lanes(fx, fy) * inv_q, s.u(1).at_lanes(fx, fy) * inv_q, s.u(2).at_lanes(fx, fy) * inv_q] } else { [zero; 3] };
     let px = Pixels { setup: s, fx, fy, inv_q, b };
     // The colour now, or (deferred) when the queue is lit.
     let shaded = match (inputs.uniform, shader.deferred(tri, &px)) {

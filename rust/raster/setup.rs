@@ -305,17 +305,61 @@ pub struct Setup {
     /// Pixel-space origin of the planes: a point of the triangle's bounding
     /// box on screen, so that plane evaluations never add large offsets.
     pub origin: [f32; 2],
-    /// NDC depth, linear in screen space.
-    pub z: Plane,
-    /// `u_i / q` are the perspective-correct barycentric weights of the
-    /// *original* triangle's vertices (SPEC.md: as GL interpolates).
-    pub u: [Plane; 3],
-    pub q: Plane,
-    /// `attr_j / q` are the attributes of `VertexAttributes`, interpolated
-    /// perspective-correctly through planes of their own.
-    pub attr: [Plane; ATTRIBUTES],
+    pub planes: Planes,
     /// Front-facing (counter-clockwise in NDC).
     pub front: bool,
+}
+
+/// Where each plane is in `Planes`: NDC depth, linear in screen space; `q`;
+/// the weights `u_i`, where `u_i / q` are the perspective-correct
+/// barycentric weights of the *original* triangle's vertices (SPEC.md: as GL
+/// interpolates); and the attributes of `VertexAttributes`, `attr_j / q`
+/// interpolated perspective-correctly through planes of their own.
+const Z: usize = 0;
+const Q: usize = 1;
+const U: usize = 2;
+const ATTR: usize = 5;
+/// The planes, with one spare so that setup's loop over them is a whole
+/// number of 256-bit vectors of f64.
+const PLANES: usize = ATTR + ATTRIBUTES + 1;
+
+/// A triangle's planes as a structure of arrays, so that setup computes
+/// them together (its loop over them vectorises); indexed by `Z`, `Q`, `U`, `ATTR`.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Planes {
+    at_origin: [f32; PLANES],
+    dx: [f32; PLANES],
+    dy: [f32; PLANES],
+}
+
+impl Planes {
+    #[inline(always)]
+    fn get(&self, i: usize) -> Plane {
+        Plane { at_origin: self.at_origin[i], dx: self.dx[i], dy: self.dy[i] }
+    }
+}
+
+impl Setup {
+    /// NDC depth.
+    #[inline(always)]
+    pub fn z(&self) -> Plane {
+        self.planes.get(Z)
+    }
+    /// `q`, the sum of the weights `u_i`.
+    #[inline(always)]
+    pub fn q(&self) -> Plane {
+        self.planes.get(Q)
+    }
+    /// The weight `u_i` of the original triangle's vertex `i`.
+    #[inline(always)]
+    pub fn u(&self, i: usize) -> Plane {
+        self.planes.get(U + i)
+    }
+    /// Attribute `j` of `VertexAttributes`, over `q`.
+    #[inline(always)]
+    pub fn attr(&self, j: usize) -> Plane {
+        self.planes.get(ATTR + j)
+    }
 }
 
 /// How many attributes get planes of their own: world position x, y, z,
@@ -332,18 +376,21 @@ pub type VertexAttributes = [f64; ATTRIBUTES];
 pub struct Prepared {
     pub coverage: Coverage,
     v: [WindowVertex; 3],
-    bary: [DVec3; 3],
+    /// A clipped piece's vertices as barycentric weights over the original
+    /// triangle's; None for the original triangle itself.
+    bary: Option<[DVec3; 3]>,
     area: i64,
     first_col: i64,
     last_col: i64,
     pub front: bool,
 }
 
-/// Decide whether a triangle (window vertices, and each vertex's barycentric
-/// weights over the original triangle) can cover a pixel centre of the
-/// `width` x `height` image. None where it cannot: zero area, culled, or off-screen.
+/// Decide whether a triangle (window vertices, and for a clipped piece each
+/// vertex's barycentric weights over the original triangle) can cover a pixel
+/// centre of the `width` x `height` image. None where it cannot: zero area,
+/// culled, or off-screen.
 #[inline(always)]
-pub fn prepare(v: [WindowVertex; 3], bary: [DVec3; 3], width: i32, height: i32, cull_back: bool) -> Option<Prepared> {
+pub fn prepare(v: [WindowVertex; 3], bary: Option<[DVec3; 3]>, width: i32, height: i32, cull_back: bool) -> Option<Prepared> {
     let area = signed_area2(&v);
     if area == 0 {
         return None;
@@ -365,9 +412,13 @@ pub fn prepare(v: [WindowVertex; 3], bary: [DVec3; 3], width: i32, height: i32, 
     if first_col > last_col {
         return None;
     }
-    // Order the vertices so that the interior is on the positive side of every edge.
-    let (v, bary) = if area < 0 { ([v[0], v[2], v[1]], [bary[0], bary[2], bary[1]]) } else { (v, bary) };
-    let edges = [Edge::new(&v[1], &v[2]), Edge::new(&v[2], &v[0]), Edge::new(&v[0], &v[1])];
+    // Edge k is opposite vertex k, directed so that the interior is on its
+    // positive side: around the triangle one way or the other, by its winding.
+    let edges = if area > 0 {
+        [Edge::new(&v[1], &v[2]), Edge::new(&v[2], &v[0]), Edge::new(&v[0], &v[1])]
+    } else {
+        [Edge::new(&v[2], &v[1]), Edge::new(&v[0], &v[2]), Edge::new(&v[1], &v[0])]
+    };
     let step = |e: &Edge| {
         let per_row = SUBPIXEL * e.b;
         match e.a.signum() {
@@ -384,23 +435,6 @@ pub fn prepare(v: [WindowVertex; 3], bary: [DVec3; 3], width: i32, height: i32, 
     Some(Prepared { coverage, v, bary, area: area.abs(), first_col, last_col, front })
 }
 
-/// Which interpolation planes a triangle's pixels read: depth is always
-/// tested; the rest only where the shading mode or an output uses them.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Needs {
-    /// The barycentric weights `u` and `q` (Gouraud's colours, Phong's normals).
-    pub weights: bool,
-    /// The world position planes (Phong).
-    pub position: bool,
-    /// Gouraud's clamped vertex colours, which the caller puts in the
-    /// position's place (`scan::GOURAUD_COLOUR`): planes of the same three attributes.
-    pub colour: bool,
-    /// The view depth plane and `q` (the depth output).
-    pub view_depth: bool,
-    /// The texture coordinate planes (a textured material).
-    pub uv: bool,
-}
-
 impl Prepared {
     /// A placeholder that covers nothing (filled in before use).
     pub const NONE: Prepared = {
@@ -409,7 +443,7 @@ impl Prepared {
         Prepared {
             coverage: Coverage { edges: [edge; 3], steps: [[0; 2]; 3], first_row: 0, last_row: -1, width: 0, first_col: 0, narrow_cols: 0 },
             v: [vertex; 3],
-            bary: [DVec3::ZERO; 3],
+            bary: None,
             area: 0,
             first_col: 0,
             last_col: -1,
@@ -422,12 +456,13 @@ impl Prepared {
         self.area as f64 / (2 * SUBPIXEL * SUBPIXEL) as f64
     }
 
-    /// The interpolation planes that `needs` asks for (the others are left
-    /// zero), given the original vertices' attributes. Inlined into setup,
-    /// so that it is compiled for setup's instruction set.
+    /// The interpolation planes, given the original vertices' attributes
+    /// (zero, or anything, where no pixel reads them: each plane costs the
+    /// same). Inlined into setup, so that it is compiled for setup's
+    /// instruction set.
     #[inline(always)]
-    pub fn finish(&self, attrs: &[VertexAttributes; 3], needs: Needs) -> Setup {
-        let (v, bary, cov) = (&self.v, &self.bary, &self.coverage);
+    pub fn finish(&self, attrs: &[VertexAttributes; 3]) -> Setup {
+        let (v, cov) = (&self.v, &self.coverage);
         // Screen-space barycentrics lambda_k = E_k / area: 1 at vertex k, with
         // per-pixel gradients 256 (a, b) / area (edge k is opposite vertex k).
         let s = SUBPIXEL as f64;
@@ -438,46 +473,43 @@ impl Prepared {
         // The origin: vertex 0 moved into the covered rows' and columns' centres.
         let ox = x0.clamp(self.first_col as f64 + 0.5, self.last_col as f64 + 0.5);
         let oy = y0.clamp(cov.first_row as f64 + 0.5, cov.last_row as f64 + 0.5);
-        let plane = |w: [f64; 3]| {
-            // The plane sum_k w_k lambda_k: value w_0 at vertex 0.
-            let dx = w[0] * grad[0].0 + w[1] * grad[1].0 + w[2] * grad[2].0;
-            let dy = w[0] * grad[0].1 + w[1] * grad[1].1 + w[2] * grad[2].1;
-            Plane { at_origin: (w[0] + dx * (ox - x0) + dy * (oy - y0)) as f32, dx: dx as f32, dy: dy as f32 }
-        };
-        let inv_w = [v[0].inv_w, v[1].inv_w, v[2].inv_w];
-        let weight = |i: usize| plane([bary[0][i] * inv_w[0], bary[1][i] * inv_w[1], bary[2][i] * inv_w[2]]);
-        // Each (clipped) vertex's attribute, from the original vertices', over w.
-        let attr_over_w = |k: usize, j: usize| (bary[k].x * attrs[0][j] + bary[k].y * attrs[1][j] + bary[k].z * attrs[2][j]) * inv_w[k];
-        let attr = |j: usize| plane([attr_over_w(0, j), attr_over_w(1, j), attr_over_w(2, j)]);
-        let none = Plane::default();
-        let mut setup = Setup {
-            coverage: *cov,
-            origin: [ox as f32, oy as f32],
-            z: plane([v[0].z, v[1].z, v[2].z]),
-            u: [none; 3],
-            q: none,
-            attr: [none; ATTRIBUTES],
-            front: self.front,
-        };
-        if needs.weights || needs.position || needs.colour || needs.view_depth || needs.uv {
-            setup.q = plane(inv_w);
+        // Each plane's value at this triangle's vertex k, `w[k][plane]`.
+        let mut w = [[0.0f64; PLANES]; 3];
+        for (k, (wk, vk)) in w.iter_mut().zip(v).enumerate() {
+            wk[Z] = vk.z;
+            wk[Q] = vk.inv_w;
+            match &self.bary {
+                // The original triangle: each weight is 1 at its own vertex, and
+                // the attributes are read, with no mixing to pay for.
+                None => {
+                    wk[U + k] = vk.inv_w;
+                    for j in 0..ATTRIBUTES {
+                        wk[ATTR + j] = attrs[k][j] * vk.inv_w;
+                    }
+                }
+                // A clipped piece's vertex: mixed from the original vertices'.
+                Some(bary) => {
+                    let b = bary[k];
+                    for i in 0..3 {
+                        wk[U + i] = b[i] * vk.inv_w;
+                    }
+                    for j in 0..ATTRIBUTES {
+                        wk[ATTR + j] = (b.x * attrs[0][j] + b.y * attrs[1][j] + b.z * attrs[2][j]) * vk.inv_w;
+                    }
+                }
+            }
         }
-        if needs.weights {
-            setup.u = [weight(0), weight(1), weight(2)];
+        // The plane sum_k w_k lambda_k of each: value w_0 at vertex 0, taken at the origin.
+        let (ex, ey) = (ox - x0, oy - y0);
+        let mut planes = Planes::default();
+        for i in 0..PLANES {
+            let dx = w[0][i] * grad[0].0 + w[1][i] * grad[1].0 + w[2][i] * grad[2].0;
+            let dy = w[0][i] * grad[0].1 + w[1][i] * grad[1].1 + w[2][i] * grad[2].1;
+            planes.at_origin[i] = (w[0][i] + dx * ex + dy * ey) as f32;
+            planes.dx[i] = dx as f32;
+            planes.dy[i] = dy as f32;
         }
-        if needs.position || needs.colour {
-            setup.attr[0] = attr(0);
-            setup.attr[1] = attr(1);
-            setup.attr[2] = attr(2);
-        }
-        if needs.view_depth {
-            setup.attr[3] = attr(3);
-        }
-        if needs.uv {
-            setup.attr[4] = attr(4);
-            setup.attr[5] = attr(5);
-        }
-        setup
+        Setup { coverage: *cov, origin: [ox as f32, oy as f32], planes, front: self.front }
     }
 }
 
@@ -489,8 +521,7 @@ mod tests {
         WindowVertex { x: (x * 256.0).round() as i64, y: (y * 256.0).round() as i64, z: 0.0, inv_w: 1.0 }
     }
 
-    const B: [DVec3; 3] = [DVec3::X, DVec3::Y, DVec3::Z];
-    const A: [VertexAttributes; 3] = [[0.0; ATTRIBUTES]; 3];
+        const A: [VertexAttributes; 3] = [[0.0; ATTRIBUTES]; 3];
 
     /// Count, per pixel of a `w` x `h` image, how many triangles cover its centre,
     /// walking spans (or a narrow triangle's lane masks) the way the rasteriser
@@ -499,7 +530,7 @@ mod tests {
         let mut count = vec![0u32; (w * h) as usize];
         let mut narrow = 0;
         for t in tris {
-            let Some(s) = prepare(*t, B, w, h, false).map(|p| p.finish(&A, Needs { weights: true, position: true, colour: false, view_depth: true, uv: true })) else { continue };
+            let Some(s) = prepare(*t, None, w, h, false).map(|p| p.finish(&A)) else { continue };
             let c = &s.coverage;
             // The lane masks from the first row, and from the middle row (where a band may start).
             let mid = (c.first_row + c.last_row) / 2;
@@ -673,11 +704,11 @@ mod tests {
     #[test]
     fn winding_decides_facing_and_culling() {
         let ccw_ndc = [wv(1.0, 9.0), wv(9.0, 9.0), wv(1.0, 1.0)]; // y down: counter-clockwise seen with y up
-        let s = prepare(ccw_ndc, B, 10, 10, true).expect("front face survives culling");
+        let s = prepare(ccw_ndc, None, 10, 10, true).expect("front face survives culling");
         assert!(s.front);
         let cw = [ccw_ndc[0], ccw_ndc[2], ccw_ndc[1]];
-        assert!(prepare(cw, B, 10, 10, true).is_none());
-        assert!(!prepare(cw, B, 10, 10, false).unwrap().front);
-        assert!(prepare([wv(1.0, 1.0), wv(5.0, 5.0), wv(9.0, 9.0)], B, 10, 10, false).is_none(), "collinear");
+        assert!(prepare(cw, None, 10, 10, true).is_none());
+        assert!(!prepare(cw, None, 10, 10, false).unwrap().front);
+        assert!(prepare([wv(1.0, 1.0), wv(5.0, 5.0), wv(9.0, 9.0)], None, 10, 10, false).is_none(), "collinear");
     }
 }
