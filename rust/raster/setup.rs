@@ -370,8 +370,8 @@ impl Setup {
 pub const ATTRIBUTES: usize = 6;
 pub type VertexAttributes = [f64; ATTRIBUTES];
 
-/// A triangle that covers pixel centres, with its vertices ordered: the
-/// cheap integer half of setup, done before anything else is computed.
+/// A triangle that may cover pixel centres, its edges directed: the cheap
+/// integer half of setup, done before anything else is computed.
 #[derive(Clone, Copy, Debug)]
 pub struct Prepared {
     pub coverage: Coverage,
@@ -521,7 +521,7 @@ mod tests {
         WindowVertex { x: (x * 256.0).round() as i64, y: (y * 256.0).round() as i64, z: 0.0, inv_w: 1.0 }
     }
 
-        const A: [VertexAttributes; 3] = [[0.0; ATTRIBUTES]; 3];
+    const A: [VertexAttributes; 3] = [[0.0; ATTRIBUTES]; 3];
 
     /// Count, per pixel of a `w` x `h` image, how many triangles cover its centre,
     /// walking spans (or a narrow triangle's lane masks) the way the rasteriser
