@@ -1,8 +1,11 @@
 //! The pipeline: scene and settings in, frame out. Vertices are transformed
-//! once per mesh; triangles are assembled, clipped and set up in parallel
-//! chunks and binned to horizontal screen bands; each band then walks its
-//! triangles in submission order, so the image is the same bit for bit
-//! whatever the thread count.
+//! once per mesh; triangles are binned, by the rows they can cover, to
+//! regions (runs of horizontal screen bands), one job each; a region's job
+//! sets up its triangles a chunk at a time and walks each of its bands over
+//! them, in submission order. The thread that sets a triangle up draws it
+//! (no set-up triangle crosses between cores), a triangle spanning regions is
+//! set up in each, and the image is the same bit for bit whatever the
+//! thread count.
 
 use crate::camera::Camera;
 use crate::clip::{clip_triangle, outside_frustum, ClipPlanes, ClipVertex, MAX_CLIPPED};
@@ -17,7 +20,7 @@ use crate::mesh::Mesh;
 use crate::outputs;
 use crate::normals::face_normal;
 use crate::raster::scan::{background_rgb, scan_triangle, Band, Deferred};
-use crate::raster::setup::{prepare, to_window, Prepared, ATTRIBUTES};
+use crate::raster::setup::{prepare, rows_between, rows_covered, to_window, y_extent, Coverage, Prepared, WindowVertex, ATTRIBUTES};
 use crate::refraction::Glass;
 use crate::supersample;
 use crate::shade::{self, Corners, FlatShader, LitPoint, GouraudShader, PhongShader, ShadeContext, ShadingMode, TexturedShader, Triangle};
@@ -36,10 +39,15 @@ pub const MAX_PIXELS: u64 = 1 << 27;
 
 /// Rows per screen band, the unit of work of the span walkers.
 const BAND_ROWS: usize = 16;
-/// Triangles per setup job, and setup jobs per batch (batches bound the
-/// memory of set-up triangles, whatever the mesh size).
+/// Triangles a region sets up before walking its bands over them: the
+/// set-up triangles (about 400 bytes each) stay in the core's cache, and
+/// their memory is bounded whatever the mesh size.
 const CHUNK: usize = 1024;
-const CHUNKS_PER_BATCH: usize = 8;
+/// Regions per thread: enough jobs for the pool to balance unequal regions;
+/// more would set up more triangles twice.
+const REGIONS_PER_THREAD: usize = 4;
+/// Triangles per binning job.
+const BIN_JOB: usize = 16384;
 
 /// A mesh placed in a scene (an instance): the shared mesh, a material that
 /// overrides its own, and its model transform (transform.rs).
@@ -171,7 +179,7 @@ pub(crate) fn thread_pool(threads: Option<usize>) -> Result<Arc<rayon::ThreadPoo
 }
 
 /// Render `scene` through `camera`. Setting `cancel` from another thread
-/// stops the render within one batch of triangles, with `Error::Cancelled`.
+/// stops the render within one chunk of triangles per region, with `Error::Cancelled`.
 pub fn render(scene: &Scene, camera: &Camera, settings: &RenderSettings, cancel: &AtomicBool) -> Result<Frame> {
     check_size(settings.width, settings.height)?;
     check_tolerance(settings.tolerance)?;
@@ -195,13 +203,17 @@ pub fn render(scene: &Scene, camera: &Camera, settings: &RenderSettings, cancel:
     })
 }
 
-/// One setup job's output: its triangles, and per band the indices of those that touch it.
+/// A region's set-up triangles: a chunk of them, and per band of the region
+/// the indices of those that touch it.
 struct ChunkWork {
     tris: Vec<Triangle>,
+    /// The region's first band; `bins` has one entry per band of it.
+    band0: usize,
     bins: Vec<Vec<u32>>,
-    /// Original triangles set up, by the mode they are drawn in.
+    /// Original triangles set up, by the mode they are drawn in, counted by
+    /// the region of their first piece's first row (for the mesh, kept across chunks).
     drawn: [u64; 3],
-    /// Where asked for, each set-up triangle's id and error bounds.
+    /// Where asked for, each set-up triangle's id and error bounds (likewise).
     bounds: Vec<(u32, ErrorBounds)>,
     /// Untextured flat triangles (by index in `tris`) and where to light
     /// them: lit together once the chunk is set up, eight at a time.
@@ -209,16 +221,31 @@ struct ChunkWork {
 }
 
 impl ChunkWork {
+    /// Empty the chunk for the next (the counts stay).
     fn clear(&mut self) {
         self.tris.clear();
         self.bins.iter_mut().for_each(Vec::clear);
-        self.drawn = [0; 3];
-        self.bounds.clear();
         self.flat.clear();
     }
 
-    fn new(bands: usize) -> ChunkWork {
-        ChunkWork { tris: Vec::with_capacity(CHUNK), bins: vec![Vec::new(); bands], drawn: [0; 3], bounds: Vec::new(), flat: Vec::new() }
+    fn new(band0: usize, bands: usize) -> ChunkWork {
+        ChunkWork { tris: Vec::with_capacity(CHUNK), band0, bins: vec![Vec::new(); bands], drawn: [0; 3], bounds: Vec::new(), flat: Vec::new() }
+    }
+
+    /// The region's bands that `coverage`'s rows fall in, as indices into
+    /// `bins`; None where its rows miss the region.
+    #[inline(always)]
+    fn bins_of(&self, coverage: &Coverage) -> Option<std::ops::RangeInclusive<usize>> {
+        let first = (coverage.first_row as usize / BAND_ROWS).max(self.band0);
+        let last = (coverage.last_row as usize / BAND_ROWS).min(self.band0 + self.bins.len() - 1);
+        (first <= last).then(|| first - self.band0..=last - self.band0)
+    }
+
+    /// Whether a triangle whose first piece is `coverage` is counted here:
+    /// by the region of that piece's first row, so once whatever the regions.
+    #[inline(always)]
+    fn owns(&self, coverage: &Coverage) -> bool {
+        (coverage.first_row as usize / BAND_ROWS).wrapping_sub(self.band0) < self.bins.len()
     }
 
     /// Light the chunk's untextured flat triangles (`tinted`: with their vertex colours).
@@ -228,12 +255,14 @@ impl ChunkWork {
         ctx.light_all(flat.len(), tinted, |k| Some(flat[k].1), |k, c| shade::flat_inputs(&mut tris[flat[k].0 as usize], c));
     }
 
+    /// Add a triangle to the bins of the region's bands it touches.
     #[inline]
     fn push(&mut self, t: Triangle) {
         let i = self.tris.len() as u32;
-        let (first, last) = (t.setup.coverage.first_row as usize / BAND_ROWS, t.setup.coverage.last_row as usize / BAND_ROWS);
-        for bin in &mut self.bins[first..=last] {
-            bin.push(i);
+        if let Some(bins) = self.bins_of(&t.setup.coverage) {
+            for bin in &mut self.bins[bins] {
+                bin.push(i);
+            }
         }
         self.tris.push(t);
     }
@@ -272,9 +301,7 @@ impl Assembly<'_> {
     /// plane, set up each piece and hand it to `out`.
     #[inline(always)]
     fn triangle(&self, f: usize, out: &mut ChunkWork) {
-        let [i0, i1, i2] = self.mesh.indices[f];
-        // A mirrored instance is wound the other way: reversed, its front faces stay front.
-        let idx = if self.posed.mirror { [i0 as usize, i2 as usize, i1 as usize] } else { [i0 as usize, i1 as usize, i2 as usize] };
+        let idx = self.corner_indices(f);
         let (w, h) = (self.settings.width as i32, self.settings.height as i32);
         let cull = self.cull;
         let window = &self.verts.window;
@@ -304,6 +331,40 @@ impl Assembly<'_> {
         if count > 0 {
             self.emit(f, &idx, &pieces[..count], out);
         }
+    }
+
+    /// Triangle `f`'s vertex indices. A mirrored instance is wound the other
+    /// way: reversed, its front faces stay front.
+    #[inline(always)]
+    fn corner_indices(&self, f: usize) -> [usize; 3] {
+        let [i0, i1, i2] = self.mesh.indices[f];
+        if self.posed.mirror { [i0 as usize, i2 as usize, i1 as usize] } else { [i0 as usize, i1 as usize, i2 as usize] }
+    }
+
+    /// The rows triangle `f` can cover, to bin it by before it is set up; None
+    /// where it covers none. Inside every clip plane, `prepare`'s own tests
+    /// of them; crossing one, the rows of its clipped polygon, which hold its
+    /// pieces' rows.
+    #[inline(always)]
+    fn rows(&self, f: usize) -> Option<(i64, i64)> {
+        let idx = self.corner_indices(f);
+        let (w, h) = (self.settings.width as f64, self.settings.height as i32);
+        let window = &self.verts.window;
+        if let (Some(a), Some(b), Some(c)) = (window[idx[0]], window[idx[1]], window[idx[2]]) {
+            return rows_covered(&[a, b, c], h, self.cull);
+        }
+        let clip = [self.verts.clip[idx[0]], self.verts.clip[idx[1]], self.verts.clip[idx[2]]];
+        if outside_frustum(&clip) {
+            return None;
+        }
+        let mut poly = [ClipVertex { clip: DVec4::ZERO, bary: DVec3::ZERO }; MAX_CLIPPED];
+        let n = clip_triangle(&self.planes, &clip, &mut poly);
+        let mut win = [WindowVertex { x: 0, y: 0, z: 0.0, inv_w: 0.0 }; MAX_CLIPPED];
+        for (out, v) in win.iter_mut().zip(&poly[..n]) {
+            *out = to_window(v.clip, w, h as f64);
+        }
+        let (ymin, ymax) = y_extent(&win[..n]);
+        (n >= 3).then(|| rows_between(ymin, ymax, h)).flatten()
     }
 
     /// Triangle `f` as shading sees it; None where it has zero area (SPEC.md:
@@ -356,23 +417,29 @@ impl Assembly<'_> {
     /// what shading needs, and hand them to `out`.
     #[inline(always)]
     fn emit(&self, f: usize, idx: &[usize; 3], pieces: &[Prepared], out: &mut ChunkWork) {
+        // The pieces of a triangle spanning regions are set up in each; only those touching this one are kept.
+        if !pieces.iter().any(|p| out.bins_of(&p.coverage).is_some()) {
+            return;
+        }
         let Some(corners) = self.corners(f, idx) else { return };
         let positions = corners.positions;
         let uv = |k: usize| self.mesh.uvs.as_ref().map_or([0.0; 2], |t| t[idx[k]].map(f64::from));
-        let mut counted = false;
+        let counted_here = out.owns(&pieces[0].coverage);
         let id = self.first_id + f as u32;
         // Transparent triangles go to the transparent passes, which read Phong's normals.
         let material = &self.ctx.materials[corners.material as usize];
         let transparent = material.glass.is_some();
         // A texture is sampled per pixel in every mode; auto's bounds do not model it (Phong).
         let textured = material.texture.is_some() && self.mesh.uvs.is_some() && !transparent;
-        for p in pieces {
+        for (k, p) in pieces.iter().enumerate() {
+            if out.bins_of(&p.coverage).is_none() {
+                continue;
+            }
             let bounds = if transparent || textured { None } else { self.bounds_for(&corners, p) };
             let mode = if transparent { ShadingMode::Phong } else { self.mode_for(bounds) };
-            if !counted {
+            if k == 0 && counted_here {
                 out.drawn[mode as usize] += 1;
                 out.bounds.extend(bounds.map(|b| (id, b)));
-                counted = true;
             }
             // The passes want the outward normal of back faces too: never flipped.
             let (a, b, face_normal) = shade::inputs(mode, self.ctx, &corners, p.front || transparent, textured);
@@ -420,10 +487,10 @@ struct Needs {
 
 /// Set up triangles `faces` into `work`, and light its flat triangles.
 #[inline(always)]
-fn set_up(asm: &Assembly, faces: std::ops::Range<usize>, work: &mut ChunkWork) {
+fn set_up(asm: &Assembly, faces: &[u32], work: &mut ChunkWork) {
     work.clear();
-    for f in faces {
-        asm.triangle(f, work);
+    for &f in faces {
+        asm.triangle(f as usize, work);
     }
     work.light_flat(asm.ctx, asm.mesh.colours.is_some());
 }
@@ -433,12 +500,12 @@ fn set_up(asm: &Assembly, faces: std::ops::Range<usize>, work: &mut ChunkWork) {
 /// every instruction set sets up the same bits.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn set_up_avx2(asm: &Assembly, faces: std::ops::Range<usize>, work: &mut ChunkWork) {
+fn set_up_avx2(asm: &Assembly, faces: &[u32], work: &mut ChunkWork) {
     set_up(asm, faces, work)
 }
 
 /// `set_up` with the instruction set `isa`.
-fn set_up_chunk(asm: &Assembly, faces: std::ops::Range<usize>, work: &mut ChunkWork, isa: Isa) {
+fn set_up_chunk(asm: &Assembly, faces: &[u32], work: &mut ChunkWork, isa: Isa) {
     on_isa!(isa, set_up_avx2(asm, faces, work), set_up(asm, faces, work))
 }
 
@@ -546,22 +613,59 @@ fn scan_band_avx2(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeC
     scan_band(bi, band, chunks, ctx, cancel)
 }
 
-/// Walk every band, in parallel, with the span loop compiled for `isa`.
-fn scan_bands(bands: &mut [Band], chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool, isa: Isa) {
-    bands.par_iter_mut().enumerate().for_each(|(bi, band)| on_isa!(isa, scan_band_avx2(bi, band, chunks, ctx, cancel), scan_band(bi, band, chunks, ctx, cancel)));
-}
-
-/// The transparent passes' span walk: each band's transparent triangles,
+/// The transparent passes' span walk of band `bi`'s transparent triangles:
 /// back faces into the back layer and front faces into the front one;
 /// `first_glass` is the item's first material in the scene's glass table.
-fn scan_transparent<'a>(layers: &mut [(Band<'a>, Band<'a>)], chunks: &[ChunkWork], first_glass: usize, cancel: &AtomicBool) {
-    layers.par_iter_mut().enumerate().for_each(|(bi, (back, front))| {
-        for tri in in_band(bi, chunks, cancel).filter(|t| t.transparent) {
-            let surface = Surface { tri, glass: (first_glass + tri.material as usize) as i64 };
-            // The normal shader shades at once: the queue stays empty.
-            scan_triangle(&surface, &NormalShader, if tri.setup.front { &mut *front } else { &mut *back }, &mut Deferred::new());
+fn walk_transparent<'b>(bi: usize, back: &mut Band<'b>, front: &mut Band<'b>, chunks: &[ChunkWork], first_glass: usize, cancel: &AtomicBool) {
+    for tri in in_band(bi, chunks, cancel).filter(|t| t.transparent) {
+        let surface = Surface { tri, glass: (first_glass + tri.material as usize) as i64 };
+        // The normal shader shades at once: the queue stays empty.
+        scan_triangle(&surface, &NormalShader, if tri.setup.front { &mut *front } else { &mut *back }, &mut Deferred::new());
+    }
+}
+
+/// A run of bands drawn by one job, with their transparent layers, and the
+/// chunk of set-up triangles it walks them over.
+struct Region<'r, 'b> {
+    bands: &'r mut [Band<'b>],
+    glass: Option<&'r mut [(Band<'b>, Band<'b>)]>,
+    work: ChunkWork,
+}
+
+/// What a mesh's regions share as they draw.
+struct Pass<'p> {
+    ctx: &'p ShadeContext<'p>,
+    /// Draw nothing (`RenderSettings::dry_run`).
+    dry_run: bool,
+    /// The mesh has transparent materials; their first in the scene's glass table.
+    glass: Option<usize>,
+    isa: Isa,
+    cancel: &'p AtomicBool,
+}
+
+/// Draw region `region`'s triangles, binned to it as `bins` (each binning
+/// job's list for the region, in submission order): set up a chunk at a
+/// time, each of its bands walked over the chunk with the span loop
+/// compiled for `isa`, and the transparent layers after.
+fn draw_region<'f>(asm: &Assembly, region: &mut Region, bins: impl Iterator<Item = &'f [u32]>, pass: &Pass) {
+    for faces in bins.flat_map(|b| b.chunks(CHUNK)) {
+        if pass.cancel.load(Ordering::Relaxed) {
+            return;
         }
-    });
+        set_up_chunk(asm, faces, &mut region.work, pass.isa);
+        let chunk = std::slice::from_ref(&region.work);
+        if !pass.dry_run {
+            // Only the bands the chunk touches: a walk's start costs more than an empty bin's test.
+            for (k, band) in region.bands.iter_mut().enumerate().filter(|(k, _)| !region.work.bins[*k].is_empty()) {
+                on_isa!(pass.isa, scan_band_avx2(k, band, chunk, pass.ctx, pass.cancel), scan_band(k, band, chunk, pass.ctx, pass.cancel));
+            }
+        }
+        if let (Some(first_glass), Some(layers)) = (pass.glass, region.glass.as_deref_mut()) {
+            for (k, (back, front)) in layers.iter_mut().enumerate() {
+                walk_transparent(k, back, front, chunk, first_glass, pass.cancel);
+            }
+        }
+    }
 }
 
 /// Whether none of an item's back faces can be seen, so that culling them
@@ -650,8 +754,19 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         let proj = camera.projection_matrix(width as f64 / height as f64);
         let planes = ClipPlanes::new(settings.width, settings.height);
         let isa = settings.isa.unwrap_or_else(Isa::detect);
-        let mut chunks: Vec<ChunkWork> =
-            (0..CHUNKS_PER_BATCH).map(|_| ChunkWork::new(bands.len())).collect();
+        // One region for one thread (nothing to balance, nothing set up
+        // twice); otherwise `REGIONS_PER_THREAD` for each.
+        let threads = rayon::current_num_threads();
+        let per_region = if threads == 1 { bands.len() } else { bands.len().div_ceil(REGIONS_PER_THREAD * threads) }.max(1);
+        let mut glass_runs = glass_bands.as_mut().map(|g| g.chunks_mut(per_region));
+        let mut regions: Vec<Region> = bands
+            .chunks_mut(per_region)
+            .enumerate()
+            .map(|(r, run)| Region { work: ChunkWork::new(r * per_region, run.len()), bands: run, glass: glass_runs.as_mut().and_then(|it| it.next()) })
+            .collect();
+        // Per binning job, per region, the job's triangles that may cover the region's rows.
+        let mut bins: Vec<Vec<Vec<u32>>> = Vec::new();
+        let regions_len = regions.len();
         let mut first_id = 0u32;
         for item in &scene.items {
             let mesh = &*item.mesh;
@@ -677,37 +792,49 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             // Gouraud lights every vertex once; auto lights only the corners of
             // the triangles it draws in Gouraud (usually far fewer), at setup.
             if settings.shading == ShadingMode::Gouraud {
-                vertex::light_vertices(&mut verts, &posed.positions, &posed.normals, mesh.colours.as_deref(), &mesh.indices, &ctx, |f| material_index(mesh, overridden, f));
+                vertex::light_vertices(&mut verts, &posed.positions, &posed.normals, mesh.colours.as_deref(), &mesh.indices, &ctx, (!overridden).then_some(&mesh.material_ids[..]));
             }
             mesh_report.hidden_back_faces_culled = !settings.cull_back_faces && hidden_back_faces(mesh, &posed, materials, camera);
             let cull = settings.cull_back_faces || mesh_report.hidden_back_faces_culled;
             let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: settings.shading, planes, settings, overridden, first_id, cull };
             let n = mesh.indices.len();
-            for batch in (0..n).step_by(CHUNK * CHUNKS_PER_BATCH) {
-                if cancel.load(Ordering::Relaxed) {
-                    return Err(Error::Cancelled);
+            // Bin the triangles to the regions their rows fall in; a single
+            // region takes every triangle, unbinned (`prepare` culls).
+            let region_rows = (per_region * BAND_ROWS) as i64;
+            bins.resize_with(n.div_ceil(BIN_JOB), Vec::new);
+            bins.par_iter_mut().enumerate().for_each(|(j, job)| {
+                job.resize_with(regions_len, Vec::new);
+                job.iter_mut().for_each(Vec::clear);
+                let faces = j * BIN_JOB..((j + 1) * BIN_JOB).min(n);
+                if regions_len == 1 {
+                    job[0].extend(faces.map(|f| f as u32));
+                    return;
                 }
-                chunks.par_iter_mut().enumerate().for_each(|(ci, work)| {
-                    let start = (batch + ci * CHUNK).min(n);
-                    set_up_chunk(&asm, start..(start + CHUNK).min(n), work, isa);
-                });
-                for work in &chunks {
-                    for (total, d) in mesh_report.drawn.iter_mut().zip(work.drawn) {
-                        *total += d;
-                    }
-                    if let Some(all) = error_bounds.as_mut() {
-                        for (id, b) in &work.bounds {
-                            all[2 * *id as usize] = b.flat;
-                            all[2 * *id as usize + 1] = b.gouraud;
+                for f in faces {
+                    if let Some((first, last)) = asm.rows(f) {
+                        for r in first / region_rows..=last / region_rows {
+                            job[r as usize].push(f as u32);
                         }
                     }
                 }
-                if !settings.dry_run {
-                    scan_bands(&mut bands, &chunks, &ctx, cancel, isa);
+            });
+            let jobs = &bins[..];
+            let pass = Pass { ctx: &ctx, dry_run: settings.dry_run, glass: materials.iter().any(|m| m.glass.is_some()).then_some(first_glass), isa, cancel };
+            regions.par_iter_mut().enumerate().for_each(|(r, region)| draw_region(&asm, region, jobs.iter().map(|job| &job[r][..]), &pass));
+            if cancel.load(Ordering::Relaxed) {
+                return Err(Error::Cancelled);
+            }
+            for work in regions.iter_mut().map(|r| &mut r.work) {
+                for (total, d) in mesh_report.drawn.iter_mut().zip(work.drawn) {
+                    *total += d;
                 }
-                if let Some(layers) = glass_bands.as_mut().filter(|_| materials.iter().any(|m| m.glass.is_some())) {
-                    scan_transparent(layers, &chunks, first_glass, cancel);
+                if let Some(all) = error_bounds.as_mut() {
+                    for (id, b) in &work.bounds {
+                        all[2 * *id as usize] = b.flat;
+                        all[2 * *id as usize + 1] = b.gouraud;
+                    }
                 }
+                (work.drawn, work.bounds) = ([0; 3], Vec::new());
             }
             vertex::recycle(verts);
             let mirror = posed.mirror;
@@ -857,6 +984,40 @@ mod tests {
     }
 
     #[test]
+    fn regions_draw_what_one_region_draws() {
+        // Threads > 1 split the frame into regions that set up, each, the
+        // triangles that may cover their rows (`draw_region`). Here triangles
+        // span regions, cross the near plane (0.7 from the eye, the surface
+        // 0.64), leave the image, and auto chooses modes: the image, the
+        // ids, every triangle's error bounds and the counts by mode must be
+        // those of one region, bit for bit (tolerance 0: the same setup).
+        let mesh = crate::shapes::uv_sphere(1.0, 128, 64).unwrap();
+        let mut scene = scene_of(mesh);
+        scene.items[0].material = None;
+        let colours = LightColours { ambient: Vec3::ZERO, diffuse: Vec3::ONE, specular: Vec3::ONE };
+        scene.lights.push(Light::point(Vec3::new(0.5, 1.0, 2.0), crate::light::Attenuation::NONE, None, colours).unwrap());
+        let cam = camera(DVec3::new(0.3, 0.2, 1.6), DVec3::ZERO, 60.0, 0.7);
+        let frame = |threads| {
+            let s = RenderSettings { width: 123, height: 301, shading: ShadingMode::Auto, linear: true, depth: true, ids: true, error_bounds: true, threads: Some(threads), ..Default::default() };
+            render(&scene, &cam, &s, &AtomicBool::new(false)).unwrap()
+        };
+        let one = frame(1);
+        // From Python, with its default point light there, this view draws 4,913 triangles, 4,799 flat.
+        let drawn: u64 = one.report[0].drawn.iter().sum();
+        assert!(drawn > 1000, "{:?}", one.report[0].drawn);
+        let bits = |v: &Option<Vec<f32>>| v.as_ref().unwrap().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for threads in [2, 3, 16] {
+            let many = frame(threads);
+            assert_eq!(one.rgb, many.rgb, "threads={threads}");
+            assert_eq!(one.ids, many.ids, "threads={threads}");
+            assert_eq!(bits(&one.linear), bits(&many.linear), "threads={threads}");
+            assert_eq!(bits(&one.depth), bits(&many.depth), "threads={threads}");
+            assert_eq!(bits(&one.error_bounds), bits(&many.error_bounds), "threads={threads}");
+            assert_eq!(one.report, many.report, "threads={threads}");
+        }
+    }
+
+    #[test]
     fn every_instruction_set_draws_the_same_bits() {
         // Tolerance 0: the lanes fuse nothing, so the SSE2 and AVX2 builds of
         // the span loop round identically, in every mode (tests/test_simd.py
@@ -970,7 +1131,7 @@ mod tests {
         let ctx = ShadeContext { materials: &materials, lights: &lights, model: SpecularModel::Blinn, viewer: Viewer::Infinite(Vec3::Z), two_sided: false };
         let posed = pose(mesh, &Transform::IDENTITY).unwrap();
         let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: ShadingMode::Flat, planes, settings: &settings, overridden: true, first_id: 0, cull };
-        let mut work = ChunkWork::new((h as usize).div_ceil(BAND_ROWS));
+        let mut work = ChunkWork::new(0, (h as usize).div_ceil(BAND_ROWS));
         for f in 0..mesh.indices.len() {
             asm.triangle(f, &mut work);
         }

@@ -69,15 +69,27 @@ pub fn transform(positions: &[Vec3], view: &DMat4, proj: &DMat4, planes: &ClipPl
 /// first triangle that uses it; triangles of another material (and corners
 /// whose normal falls back to the face normal) are lit per corner at setup.
 /// `positions` and `normals` are the posed mesh's (world space); `tints`
-/// its vertex colours, where it has them.
-pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], tints: Option<&[Vec3]>, indices: &[[u32; 3]], ctx: &ShadeContext, material_of: impl Fn(usize) -> u32) {
+/// its vertex colours, where it has them; `material_ids` each triangle's
+/// material, None where every triangle has material 0.
+pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], tints: Option<&[Vec3]>, indices: &[[u32; 3]], ctx: &ShadeContext, material_ids: Option<&[u32]>) {
     // Into the spare arrays `transform` left (cleared) in `vs`.
     let mut material = std::mem::take(&mut vs.colour_material);
-    material.resize(positions.len(), u32::MAX);
-    for (f, t) in indices.iter().enumerate() {
-        for &v in t {
-            if material[v as usize] == u32::MAX {
-                material[v as usize] = material_of(f);
+    let uniform = match material_ids {
+        None => Some(0),
+        Some(ids) => ids.first().copied().filter(|&m0| ids.iter().all(|&m| m == m0)),
+    };
+    if let Some(m) = uniform {
+        // One material: every vertex has it, and the walk over the corners
+        // below (serial, about 1.5 ms for 300k triangles) is skipped. A
+        // vertex no triangle uses is lit for nothing and never read.
+        material.resize(positions.len(), m);
+    } else if let Some(ids) = material_ids {
+        material.resize(positions.len(), u32::MAX);
+        for (t, &m) in indices.iter().zip(ids) {
+            for &v in t {
+                if material[v as usize] == u32::MAX {
+                    material[v as usize] = m;
+                }
             }
         }
     }

@@ -385,27 +385,47 @@ pub struct Prepared {
     pub front: bool,
 }
 
+/// A triangle's doubled signed area and whether it is front-facing; None
+/// where it is not drawn: zero area, or a back face culled.
+#[inline(always)]
+fn facing(v: &[WindowVertex; 3], cull_back: bool) -> Option<(i64, bool)> {
+    let area = signed_area2(v);
+    let front = area < 0;
+    (area != 0 && !(cull_back && !front)).then_some((area, front))
+}
+
+/// The lowest and highest window heights of `v`'s vertices (sub-pixel units).
+#[inline(always)]
+pub fn y_extent(v: &[WindowVertex]) -> (i64, i64) {
+    v.iter().fold((i64::MAX, i64::MIN), |(lo, hi), p| (lo.min(p.y), hi.max(p.y)))
+}
+
+/// The first and last image rows (of `height`) whose pixel centres lie
+/// between window heights `ymin` and `ymax`; None where there are none.
+#[inline(always)]
+pub fn rows_between(ymin: i64, ymax: i64, height: i32) -> Option<(i64, i64)> {
+    let (first, last) = (ceil_div(ymin - HALF_PIXEL, SUBPIXEL).max(0), floor_div(ymax - HALF_PIXEL, SUBPIXEL).min(height as i64 - 1));
+    (first <= last).then_some((first, last))
+}
+
+/// The rows a triangle inside every clip plane covers, by `prepare`'s own
+/// tests but for the columns: for binning it before it is set up.
+#[inline(always)]
+pub fn rows_covered(v: &[WindowVertex; 3], height: i32, cull_back: bool) -> Option<(i64, i64)> {
+    facing(v, cull_back)?;
+    let (ymin, ymax) = y_extent(v);
+    rows_between(ymin, ymax, height)
+}
+
 /// Decide whether a triangle (window vertices, and for a clipped piece each
 /// vertex's barycentric weights over the original triangle) can cover a pixel
 /// centre of the `width` x `height` image. None where it cannot: zero area,
 /// culled, or off-screen.
 #[inline(always)]
 pub fn prepare(v: [WindowVertex; 3], bary: Option<[DVec3; 3]>, width: i32, height: i32, cull_back: bool) -> Option<Prepared> {
-    let area = signed_area2(&v);
-    if area == 0 {
-        return None;
-    }
-    let front = area < 0;
-    if cull_back && !front {
-        return None;
-    }
-    let ymin = v[0].y.min(v[1].y).min(v[2].y);
-    let ymax = v[0].y.max(v[1].y).max(v[2].y);
-    let first_row = ceil_div(ymin - HALF_PIXEL, SUBPIXEL).max(0);
-    let last_row = floor_div(ymax - HALF_PIXEL, SUBPIXEL).min(height as i64 - 1);
-    if first_row > last_row {
-        return None;
-    }
+    let (area, front) = facing(&v, cull_back)?;
+    let (ymin, ymax) = y_extent(&v);
+    let (first_row, last_row) = rows_between(ymin, ymax, height)?;
     let xmin = v[0].x.min(v[1].x).min(v[2].x);
     let xmax = v[0].x.max(v[1].x).max(v[2].x);
     let (first_col, last_col) = (ceil_div(xmin - HALF_PIXEL, SUBPIXEL).max(0), floor_div(xmax - HALF_PIXEL, SUBPIXEL).min(width as i64 - 1));
