@@ -1,7 +1,11 @@
 """The wheel as a user gets it: built with maturin, installed into a fresh
 virtual environment with nothing from this checkout, and run. Slow (a
-release build and a venv): it runs in CI (CI=true, as CI services set it)
-or with RASTER_WHEEL_TEST=1, and is skipped otherwise."""
+build and a venv): it runs in CI (CI=true, as CI services set it) or with
+RASTER_WHEEL_TEST=1, and is skipped otherwise.
+
+Where `pip install .` has just built the package from this checkout (as in
+`.ci/run`), the wheel reuses that release build; otherwise it is a release
+build of its own, about 20 minutes on a 2-core machine."""
 
 from __future__ import annotations
 
@@ -19,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 pytestmark = pytest.mark.skipif(
     os.environ.get("CI", "").lower() != "true" and os.environ.get("RASTER_WHEEL_TEST") != "1",
-    reason="builds and installs the wheel (about a minute with a warm build cache): set RASTER_WHEEL_TEST=1, or CI=true",
+    reason="builds and installs the wheel (minutes): set RASTER_WHEEL_TEST=1, or CI=true",
 )
 
 
@@ -33,7 +37,11 @@ def test_the_wheel_installs_into_a_fresh_venv_and_runs_the_demo(tmp_path, png):
     start = time.monotonic()
     maturin = shutil.which("maturin")
     build = [maturin] if maturin else [sys.executable, "-m", "maturin"]
-    check(*build, "build", "--release", "--out", str(tmp_path / "dist"), cwd=ROOT)
+    # The interpreter and options `pip install .` gave maturin (its PEP 517
+    # build), so that Cargo finds that release build up to date instead of
+    # building it again (pyo3's build script reruns when the interpreter's
+    # path changes, and the crate after it).
+    check(*build, "build", "--release", "-i", sys.executable, "--compatibility", "off", "--out", str(tmp_path / "dist"), cwd=ROOT, timeout=1800)
     (wheel,) = (tmp_path / "dist").glob("raster-*.whl")
     venv = tmp_path / "venv"
     check(sys.executable, "-m", "venv", str(venv))
