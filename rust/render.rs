@@ -19,7 +19,7 @@ use crate::lighting::{Lights, SpecularModel, Viewer};
 use crate::mesh::Mesh;
 use crate::outputs;
 use crate::normals::face_normal;
-use crate::raster::scan::{background_rgb, scan_triangle, Band, Deferred};
+use crate::raster::scan::{background_rgb, scan_triangle, Band, Deferred, SpanShader};
 use crate::raster::setup::{prepare, rows_between, rows_covered, to_window, y_extent, Coverage, Prepared, WindowVertex, ATTRIBUTES};
 use crate::refraction::Glass;
 use crate::supersample;
@@ -574,43 +574,155 @@ impl<'c> Iterator for InBand<'c> {
     }
 }
 
+/// The shader a triangle's pixels are drawn with in the opaque pass.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum ShaderKind {
+    /// Drawn by the transparent passes instead.
+    Transparent,
+    Flat,
+    Gouraud,
+    TexturedFlat,
+    TexturedGouraud,
+    /// Plain Phong: the one whose pixels wait in the queue (scan.rs `Deferred`).
+    Phong,
+    Tinted,
+    Textured,
+    TintedTextured,
+}
+
+impl ShaderKind {
+    #[inline(always)]
+    fn of(tri: &Triangle) -> ShaderKind {
+        match tri.mode {
+            _ if tri.transparent => ShaderKind::Transparent,
+            ShadingMode::Flat if tri.textured => ShaderKind::TexturedFlat,
+            ShadingMode::Gouraud if tri.textured => ShaderKind::TexturedGouraud,
+            ShadingMode::Flat => ShaderKind::Flat,
+            ShadingMode::Gouraud => ShaderKind::Gouraud,
+            ShadingMode::Phong | ShadingMode::Auto => match (tri.tinted, tri.textured) {
+                (false, false) => ShaderKind::Phong,
+                (true, false) => ShaderKind::Tinted,
+                (false, true) => ShaderKind::Textured,
+                (true, true) => ShaderKind::TintedTextured,
+            },
+        }
+    }
+}
+
 /// Walk one band's opaque triangles with the shader of each triangle's mode:
-/// chosen once per triangle, never per pixel.
+/// chosen once per run of triangles of one shader (a mesh of one material:
+/// the band's whole bin), never per pixel; each run's walk compiled for AVX2
+/// where `AVX2` (`walk`).
 #[inline(always)]
-fn scan_band(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool) {
+fn scan_band<const AVX2: bool>(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool) {
     let (phong, tinted) = (PhongShader::<false, false>(ctx), PhongShader::<true, false>(ctx));
     let (textured, both) = (PhongShader::<false, true>(ctx), PhongShader::<true, true>(ctx));
     let (textured_flat, textured_gouraud) = (TexturedShader::<false>(ctx), TexturedShader::<true>(ctx));
     // Plain Phong's lit pixels wait here; lit before any other triangle draws (scan.rs `Deferred`).
     let mut queue = Deferred::new();
-    for tri in in_band(bi, chunks, cancel) {
-        let plain_phong = matches!(tri.mode, ShadingMode::Phong | ShadingMode::Auto) && !tri.tinted && !tri.textured && !tri.transparent;
-        if !plain_phong {
-            queue.flush(&phong, band);
+    let mut tris = in_band(bi, chunks, cancel);
+    let mut next = tris.next();
+    while let Some(first) = next {
+        let kind = ShaderKind::of(first);
+        if kind != ShaderKind::Phong && !queue.is_empty() {
+            flush::<AVX2>(&mut queue, &phong, band);
         }
-        let q = &mut queue;
-        match tri.mode {
-            _ if tri.transparent => {}
-            ShadingMode::Flat if tri.textured => scan_triangle(tri, &textured_flat, band, q),
-            ShadingMode::Gouraud if tri.textured => scan_triangle(tri, &textured_gouraud, band, q),
-            ShadingMode::Flat => scan_triangle(tri, &FlatShader, band, q),
-            ShadingMode::Gouraud => scan_triangle(tri, &GouraudShader, band, q),
-            ShadingMode::Phong | ShadingMode::Auto => match (tri.tinted, tri.textured) {
-                (false, false) => scan_triangle(tri, &phong, band, q),
-                (true, false) => scan_triangle(tri, &tinted, band, q),
-                (false, true) => scan_triangle(tri, &textured, band, q),
-                (true, true) => scan_triangle(tri, &both, band, q),
-            },
-        }
+        let (run, q) = (Run { first, rest: &mut tris, kind }, &mut queue);
+        // Each walk returns the first triangle past its run.
+        next = match kind {
+            ShaderKind::Transparent => tris.find(|t| ShaderKind::of(t) != kind),
+            ShaderKind::TexturedFlat => walk::<AVX2, _>(run, &textured_flat, band, q),
+            ShaderKind::TexturedGouraud => walk::<AVX2, _>(run, &textured_gouraud, band, q),
+            ShaderKind::Flat => walk::<AVX2, _>(run, &FlatShader, band, q),
+            ShaderKind::Gouraud => walk::<AVX2, _>(run, &GouraudShader, band, q),
+            ShaderKind::Phong => walk::<AVX2, _>(run, &phong, band, q),
+            ShaderKind::Tinted => walk::<AVX2, _>(run, &tinted, band, q),
+            ShaderKind::Textured => walk::<AVX2, _>(run, &textured, band, q),
+            ShaderKind::TintedTextured => walk::<AVX2, _>(run, &both, band, q),
+        };
     }
-    queue.flush(&phong, band);
+    if !queue.is_empty() {
+        flush::<AVX2>(&mut queue, &phong, band);
+    }
 }
 
-/// `scan_band` compiled for AVX2: everything it calls is inlined into it.
+/// `scan_band` compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn scan_band_avx2(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool) {
-    scan_band(bi, band, chunks, ctx, cancel)
+    scan_band::<true>(bi, band, chunks, ctx, cancel)
+}
+
+// Each shader's span loop (and the Phong queue's lighting) is a function of
+// its own, called once a run of triangles, not inlined into `scan_band`:
+// inlined, every shader made one function of 178 KB for each instruction
+// set, which took LLVM 20 minutes of a build to compile on one core, 1.5
+// minutes split (docs/profile.md, tenth round).
+
+/// A run of a band's triangles of one shader: `first`, and those of `rest` up to one of another kind.
+struct Run<'r, 'c> {
+    first: &'c Triangle,
+    rest: &'r mut InBand<'c>,
+    kind: ShaderKind,
+}
+
+/// Walk `run` with `shader` in the instruction set `AVX2` names; the
+/// triangle after it, if any.
+#[inline(always)]
+fn walk<'c, const AVX2: bool, S: SpanShader<Triangle>>(run: Run<'_, 'c>, shader: &S, band: &mut Band, queue: &mut Deferred) -> Option<&'c Triangle> {
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 {
+        // SAFETY: `scan_band::<true>` is only called from `scan_band_avx2`, which `on_isa!` calls only where the CPU has AVX2.
+        return unsafe { walk_avx2(run, shader, band, queue) };
+    }
+    walk_baseline(run, shader, band, queue)
+}
+
+#[inline(always)]
+fn walk_run<'c, S: SpanShader<Triangle>>(run: Run<'_, 'c>, shader: &S, band: &mut Band, queue: &mut Deferred) -> Option<&'c Triangle> {
+    let mut tri = run.first;
+    loop {
+        scan_triangle(tri, shader, band, queue);
+        match run.rest.next() {
+            Some(t) if ShaderKind::of(t) == run.kind => tri = t,
+            after => return after,
+        }
+    }
+}
+
+#[inline(never)]
+fn walk_baseline<'c, S: SpanShader<Triangle>>(run: Run<'_, 'c>, shader: &S, band: &mut Band, queue: &mut Deferred) -> Option<&'c Triangle> {
+    walk_run(run, shader, band, queue)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+fn walk_avx2<'c, S: SpanShader<Triangle>>(run: Run<'_, 'c>, shader: &S, band: &mut Band, queue: &mut Deferred) -> Option<&'c Triangle> {
+    walk_run(run, shader, band, queue)
+}
+
+/// Light and write the Phong queue, in the instruction set `AVX2` names.
+#[inline(always)]
+fn flush<const AVX2: bool>(queue: &mut Deferred, shader: &PhongShader<false, false>, band: &mut Band) {
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 {
+        // SAFETY: as in `walk`.
+        return unsafe { flush_avx2(queue, shader, band) };
+    }
+    flush_baseline(queue, shader, band)
+}
+
+#[inline(never)]
+fn flush_baseline(queue: &mut Deferred, shader: &PhongShader<false, false>, band: &mut Band) {
+    queue.flush(shader, band)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+fn flush_avx2(queue: &mut Deferred, shader: &PhongShader<false, false>, band: &mut Band) {
+    queue.flush(shader, band)
 }
 
 /// The transparent passes' span walk of band `bi`'s transparent triangles:
@@ -657,7 +769,7 @@ fn draw_region<'f>(asm: &Assembly, region: &mut Region, bins: impl Iterator<Item
         if !pass.dry_run {
             // Only the bands the chunk touches: a walk's start costs more than an empty bin's test.
             for (k, band) in region.bands.iter_mut().enumerate().filter(|(k, _)| !region.work.bins[*k].is_empty()) {
-                on_isa!(pass.isa, scan_band_avx2(k, band, chunk, pass.ctx, pass.cancel), scan_band(k, band, chunk, pass.ctx, pass.cancel));
+                on_isa!(pass.isa, scan_band_avx2(k, band, chunk, pass.ctx, pass.cancel), scan_band::<false>(k, band, chunk, pass.ctx, pass.cancel));
             }
         }
         if let (Some(first_glass), Some(layers)) = (pass.glass, region.glass.as_deref_mut()) {

@@ -152,6 +152,11 @@ impl Deferred {
         Deferred { len: 0, material: 0, index: [0; LANES], p: [[0.0; LANES]; 3], n: [[0.0; LANES]; 3] }
     }
 
+    /// Whether no pixel waits.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
     /// Light what is queued with `shader` (the one that deferred it) and write its colour.
     #[inline(always)]
     pub fn flush<T, S: SpanShader<T>>(&mut self, shader: &S, band: &mut Band) {
