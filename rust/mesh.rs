@@ -224,8 +224,10 @@ fn closed_surface(positions: &[Vec3], indices: &[[u32; 3]]) -> bool {
         }
         i
     }
-    let kept: Vec<[u32; 3]> = indices.iter().map(|t| t.map(|i| weld[i as usize])).filter(|w| w[0] != w[1] && w[1] != w[2] && w[2] != w[0]).collect();
-    for w in &kept {
+    // The triangles in welded ids, those with a repeated id left out: walked
+    // twice rather than kept (12 bytes a triangle, 60 MB for 5 million).
+    let welded = || indices.iter().map(|t| t.map(|i| weld[i as usize])).filter(|w| w[0] != w[1] && w[1] != w[2] && w[2] != w[0]);
+    for w in welded() {
         for k in 0..3 {
             let (a, b) = (w[k], w[(k + 1) % 3]);
             edges.push(((a.min(b) as u64) << 33) | ((a.max(b) as u64) << 1) | (a > b) as u64);
@@ -238,16 +240,20 @@ fn closed_surface(positions: &[Vec3], indices: &[[u32; 3]]) -> bool {
     if !manifold {
         return false;
     }
-    // Six times each part's signed volume, by the divergence theorem, about its first vertex.
+    // Six times each part's signed volume, by the divergence theorem, about
+    // its root's vertex (welded id r is the vertex `order[r]`): any point
+    // gives a closed part's volume, and a vertex of the part keeps the
+    // products' magnitudes those of the part's own size.
     let mut volume = vec![0.0f64; positions.len()];
-    let mut origin = vec![None; positions.len()];
-    for w in &kept {
-        let r = root(&mut parent, w[0]) as usize;
-        let o = *origin[r].get_or_insert(positions[order[w[0] as usize] as usize].as_dvec3());
-        let [p0, p1, p2] = w.map(|i| positions[order[i as usize] as usize].as_dvec3() - o);
-        volume[r] += p0.dot(p1.cross(p2));
+    let mut has_faces = vec![false; positions.len()];
+    let at = |i: u32| positions[order[i as usize] as usize].as_dvec3();
+    for w in welded() {
+        let r = root(&mut parent, w[0]);
+        let [p0, p1, p2] = w.map(|i| at(i) - at(r));
+        volume[r as usize] += p0.dot(p1.cross(p2));
+        has_faces[r as usize] = true;
     }
-    origin.iter().zip(&volume).all(|(o, v)| o.is_none() || *v > 0.0)
+    has_faces.iter().zip(&volume).all(|(&part, v)| !part || *v > 0.0)
 }
 
 /// The bounding sphere of `Mesh::bounding_sphere` for any positions (posed meshes').
