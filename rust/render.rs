@@ -742,11 +742,24 @@ struct Region<'r, 'b> {
     bands: &'r mut [Band<'b>],
     glass: Option<&'r mut [(Band<'b>, Band<'b>)]>,
     work: ChunkWork,
+    /// Which bands are cleared: each just before its first walk, while
+    /// its rows are written on the core that draws them and stay in its
+    /// cache for the walk; those no triangle touched, after the last mesh.
+    cleared: Vec<bool>,
+}
+
+/// Clear `band` unless `cleared` says it is.
+fn clear_once(band: &mut Band, cleared: &mut bool, background: Vec3) {
+    if !*cleared {
+        band.clear(background);
+        *cleared = true;
+    }
 }
 
 /// What a mesh's regions share as they draw.
 struct Pass<'p> {
     ctx: &'p ShadeContext<'p>,
+    background: Vec3,
     /// Draw nothing (`RenderSettings::dry_run`).
     dry_run: bool,
     /// The mesh has transparent materials; their first in the scene's glass table.
@@ -768,7 +781,9 @@ fn draw_region<'f>(asm: &Assembly, region: &mut Region, bins: impl Iterator<Item
         let chunk = std::slice::from_ref(&region.work);
         if !pass.dry_run {
             // Only the bands the chunk touches: a walk's start costs more than an empty bin's test.
-            for (k, band) in region.bands.iter_mut().enumerate().filter(|(k, _)| !region.work.bins[*k].is_empty()) {
+            for k in (0..region.bands.len()).filter(|&k| !region.work.bins[k].is_empty()) {
+                let band = &mut region.bands[k];
+                clear_once(band, &mut region.cleared[k], pass.background);
                 on_isa!(pass.isa, scan_band_avx2(k, band, chunk, pass.ctx, pass.cancel), scan_band::<false>(k, band, chunk, pass.ctx, pass.cancel));
             }
         }
@@ -857,7 +872,6 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                 colour: col.as_mut().and_then(|it| it.next()),
             })
             .collect();
-        bands.par_iter_mut().for_each(|b| b.clear(scene.background));
         let mut glass_bands: Option<Vec<(Band, Band)>> = layers.as_mut().map(|[back, front]| back.bands(width, BAND_ROWS).into_iter().zip(front.bands(width, BAND_ROWS)).collect());
         let mut first_glass = 0;
         let local = settings.local_viewer.unwrap_or(camera.is_perspective());
@@ -874,7 +888,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         let mut regions: Vec<Region> = bands
             .chunks_mut(per_region)
             .enumerate()
-            .map(|(r, run)| Region { work: ChunkWork::new(r * per_region, run.len()), bands: run, glass: glass_runs.as_mut().and_then(|it| it.next()) })
+            .map(|(r, run)| Region { work: ChunkWork::new(r * per_region, run.len()), cleared: vec![false; run.len()], bands: run, glass: glass_runs.as_mut().and_then(|it| it.next()) })
             .collect();
         // Per binning job, per region, the job's triangles that may cover the region's rows.
         let mut bins: Vec<Vec<Vec<u32>>> = Vec::new();
@@ -931,7 +945,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                 }
             });
             let jobs = &bins[..];
-            let pass = Pass { ctx: &ctx, dry_run: settings.dry_run, glass: materials.iter().any(|m| m.glass.is_some()).then_some(first_glass), isa, cancel };
+            let pass = Pass { ctx: &ctx, background: scene.background, dry_run: settings.dry_run, glass: materials.iter().any(|m| m.glass.is_some()).then_some(first_glass), isa, cancel };
             regions.par_iter_mut().enumerate().for_each(|(r, region)| draw_region(&asm, region, jobs.iter().map(|job| &job[r][..]), &pass));
             if cancel.load(Ordering::Relaxed) {
                 return Err(Error::Cancelled);
@@ -955,6 +969,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             first_id += n as u32;
             report.push(mesh_report);
         }
+        regions.par_iter_mut().for_each(|r| r.bands.iter_mut().zip(&mut r.cleared).for_each(|(band, cleared)| clear_once(band, cleared, scene.background)));
     }
     // A band may have stopped early on the flag: never return a partial image.
     if cancel.load(Ordering::Relaxed) {
