@@ -245,13 +245,14 @@ fn quantise_lanes(c: Lanes) -> [u32; LANES] {
 /// A step's colours quantised to 8-bit RGB, pixel `k` at bytes `3k..3k + 3`,
 /// as the frame buffer holds them: a whole step is then one 24-byte copy.
 /// The three levels of a pixel are packed into one 32-bit lane and the
-/// lanes' low three bytes gathered, which LLVM compiles to shifts and
-/// shuffles, not 24 byte extracts.
+/// lanes' low three bytes gathered as a byte shuffle of the packed lanes,
+/// which LLVM compiles to a byte shuffle and a lane permute (AVX2), not
+/// shifts and extracts per pixel.
 #[inline(always)]
 pub fn rgb_levels(c: V3<Lanes>) -> [u8; 3 * LANES] {
     let [r, g, b] = [quantise_lanes(c.x), quantise_lanes(c.y), quantise_lanes(c.z)];
-    let packed: [u32; LANES] = std::array::from_fn(|k| r[k] | g[k] << 8 | b[k] << 16);
-    std::array::from_fn(|j| (packed[j / 3] >> (8 * (j % 3))) as u8)
+    let packed: [[u8; 4]; LANES] = std::array::from_fn(|k| (r[k] | g[k] << 8 | b[k] << 16).to_le_bytes());
+    std::array::from_fn(|j| packed[j / 3][j % 3])
 }
 
 /// Write the pixels `i + k` set in `passed` of a step's `rgb_levels`: a
