@@ -656,8 +656,9 @@ fn scan_band_avx2(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeC
 // Each shader's span loop (and the Phong queue's lighting) is a function of
 // its own, called once a run of triangles, not inlined into `scan_band`:
 // inlined, every shader made one function of 178 KB for each instruction
-// set, which took LLVM 20 minutes of a build to compile on one core, 1.5
-// minutes split (docs/profile.md, tenth round).
+// set, which took LLVM 20 minutes of a build to compile on one core, about
+// 2 minutes split (docs/profile.md, tenth round). LLVM still inlines the
+// two smallest walks, flat's and Gouraud's, into `scan_band_avx2`.
 
 /// A run of a band's triangles of one shader: `first`, and those of `rest` up to one of another kind.
 struct Run<'r, 'c> {
@@ -759,6 +760,7 @@ fn clear_once(band: &mut Band, cleared: &mut bool, background: Vec3) {
 /// What a mesh's regions share as they draw.
 struct Pass<'p> {
     ctx: &'p ShadeContext<'p>,
+    /// The scene's background, that bands are cleared to (`clear_once`).
     background: Vec3,
     /// Draw nothing (`RenderSettings::dry_run`).
     dry_run: bool,
