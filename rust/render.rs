@@ -624,9 +624,6 @@ fn scan_band<const AVX2: bool>(bi: usize, band: &mut Band, chunks: &[ChunkWork],
     let mut next = tris.next();
     while let Some(first) = next {
         let kind = ShaderKind::of(first);
-        if kind != ShaderKind::Phong && !queue.is_empty() {
-            flush::<AVX2>(&mut queue, &phong, band);
-        }
         let (run, q) = (Run { first, rest: &mut tris, kind }, &mut queue);
         // Each walk returns the first triangle past its run.
         next = match kind {
@@ -641,9 +638,6 @@ fn scan_band<const AVX2: bool>(bi: usize, band: &mut Band, chunks: &[ChunkWork],
             ShaderKind::TintedTextured => walk::<AVX2, _>(run, &both, band, q),
         };
     }
-    if !queue.is_empty() {
-        flush::<AVX2>(&mut queue, &phong, band);
-    }
 }
 
 /// `scan_band` compiled for AVX2.
@@ -653,8 +647,7 @@ fn scan_band_avx2(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeC
     scan_band::<true>(bi, band, chunks, ctx, cancel)
 }
 
-// Each shader's span loop (and the Phong queue's lighting) is a function of
-// its own, called once a run of triangles, not inlined into `scan_band`:
+// Each shader's span loop is a function of its own, called once a run of triangles, not inlined into `scan_band`:
 // inlined, every shader made one function of 178 KB for each instruction
 // set, which took LLVM 20 minutes of a build to compile on one core, about
 // 2 minutes split (docs/profile.md, tenth round). LLVM still inlines the
@@ -679,16 +672,20 @@ fn walk<'c, const AVX2: bool, S: SpanShader<Triangle>>(run: Run<'_, 'c>, shader:
     walk_baseline(run, shader, band, queue)
 }
 
+/// The run's walk; its queued pixels (plain Phong's) lit at its end, before
+/// a triangle of another shader draws.
 #[inline(always)]
 fn walk_run<'c, S: SpanShader<Triangle>>(run: Run<'_, 'c>, shader: &S, band: &mut Band, queue: &mut Deferred) -> Option<&'c Triangle> {
     let mut tri = run.first;
-    loop {
+    let after = loop {
         scan_triangle(tri, shader, band, queue);
         match run.rest.next() {
             Some(t) if ShaderKind::of(t) == run.kind => tri = t,
-            after => return after,
+            after => break after,
         }
-    }
+    };
+    queue.flush(shader, band);
+    after
 }
 
 #[inline(never)]
@@ -701,29 +698,6 @@ fn walk_baseline<'c, S: SpanShader<Triangle>>(run: Run<'_, 'c>, shader: &S, band
 #[inline(never)]
 fn walk_avx2<'c, S: SpanShader<Triangle>>(run: Run<'_, 'c>, shader: &S, band: &mut Band, queue: &mut Deferred) -> Option<&'c Triangle> {
     walk_run(run, shader, band, queue)
-}
-
-/// Light and write the Phong queue, in the instruction set `AVX2` names.
-#[inline(always)]
-fn flush<const AVX2: bool>(queue: &mut Deferred, shader: &PhongShader<false, false>, band: &mut Band) {
-    #[cfg(target_arch = "x86_64")]
-    if AVX2 {
-        // SAFETY: as in `walk`.
-        return unsafe { flush_avx2(queue, shader, band) };
-    }
-    flush_baseline(queue, shader, band)
-}
-
-#[inline(never)]
-fn flush_baseline(queue: &mut Deferred, shader: &PhongShader<false, false>, band: &mut Band) {
-    queue.flush(shader, band)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline(never)]
-fn flush_avx2(queue: &mut Deferred, shader: &PhongShader<false, false>, band: &mut Band) {
-    queue.flush(shader, band)
 }
 
 /// The transparent passes' span walk of band `bi`'s transparent triangles:

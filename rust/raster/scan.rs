@@ -131,7 +131,8 @@ pub trait SpanShader<T>: Sync {
 /// barycentrics and view depth are written when a pixel is queued, its
 /// colour when it is lit, in queue order, so that where a later triangle
 /// covers the same pixel its colour still lands last. The band's walk
-/// empties the queue before it draws a triangle that does not defer, and at its end.
+/// empties the queue at the end of each run of deferring triangles, so before
+/// a triangle that does not defer draws, and at the band's end (render.rs `walk_run`).
 pub struct Deferred {
     len: usize,
     material: u32,
@@ -150,11 +151,6 @@ impl Default for Deferred {
 impl Deferred {
     pub fn new() -> Deferred {
         Deferred { len: 0, material: 0, index: [0; LANES], p: [[0.0; LANES]; 3], n: [[0.0; LANES]; 3] }
-    }
-
-    /// Whether no pixel waits.
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
     }
 
     /// Light what is queued with `shader` (the one that deferred it) and write its colour.
