@@ -333,6 +333,28 @@ impl Assembly<'_> {
         }
     }
 
+    /// Ask for what setting up triangle `f` reads of its vertices (`all`:
+    /// or only their window positions, what binning reads) to be brought
+    /// into cache: a mesh's triangles may name vertices far apart in its
+    /// arrays (the Armadillo's consecutive corners lie a median 4,289
+    /// vertices apart), each read a miss that the hardware prefetcher
+    /// cannot foresee.
+    #[inline(always)]
+    fn prefetch_corners(&self, f: usize, all: bool) {
+        let (verts, posed) = (self.verts, self.posed);
+        for i in self.corner_indices(f) {
+            prefetch_item(&verts.window, i);
+            if all {
+                prefetch_item(&posed.positions, i);
+                prefetch_item(&posed.normals, i);
+                if !verts.colours.is_empty() {
+                    prefetch_item(&verts.colours, i);
+                    prefetch_item(&verts.colour_material, i);
+                }
+            }
+        }
+    }
+
     /// Triangle `f`'s vertex indices. A mirrored instance is wound the other
     /// way: reversed, its front faces stay front.
     #[inline(always)]
@@ -489,7 +511,10 @@ struct Needs {
 #[inline(always)]
 fn set_up(asm: &Assembly, faces: &[u32], work: &mut ChunkWork) {
     work.clear();
-    for &f in faces {
+    for (k, &f) in faces.iter().enumerate() {
+        if let Some(&ahead) = faces.get(k + FETCH_AHEAD) {
+            asm.prefetch_corners(ahead as usize, true);
+        }
         asm.triangle(f as usize, work);
     }
     work.light_flat(asm.ctx, asm.mesh.colours.is_some());
@@ -509,6 +534,10 @@ fn set_up_chunk(asm: &Assembly, faces: &[u32], work: &mut ChunkWork, isa: Isa) {
     on_isa!(isa, set_up_avx2(asm, faces, work), set_up(asm, faces, work))
 }
 
+/// How many triangles ahead of the one set up (or binned) setup asks for
+/// its vertices to be brought into cache.
+const FETCH_AHEAD: usize = 8;
+
 /// Triangles a band walks between looks at the cancel flag.
 const CANCEL_EVERY: usize = 64;
 
@@ -520,14 +549,31 @@ const PREFETCH_AHEAD: usize = 4;
 /// triangles by index, a pattern the hardware prefetcher does not follow.
 #[inline(always)]
 fn prefetch<T>(value: &T) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        let p = value as *const T as *const i8;
-        for line in (0..std::mem::size_of::<T>()).step_by(64) {
-            // SAFETY: a prefetch of addresses within `value`; it reads nothing.
-            unsafe { std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.add(line)) };
-        }
+    let p = value as *const T as *const u8;
+    for line in (0..std::mem::size_of::<T>()).step_by(64) {
+        prefetch_line(p.wrapping_add(line));
     }
+}
+
+/// Ask for item `i` of `items` (its first and last byte's lines) ahead of
+/// its use, with no bounds check: a prefetch of any address reads nothing
+/// and cannot fault.
+#[inline(always)]
+fn prefetch_item<T>(items: &[T], i: usize) {
+    let p = items.as_ptr().wrapping_add(i) as *const u8;
+    prefetch_line(p);
+    prefetch_line(p.wrapping_add(std::mem::size_of::<T>() - 1));
+}
+
+#[inline(always)]
+fn prefetch_line(p: *const u8) {
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+    // SAFETY: a prefetch is a hint: it reads nothing, whatever the address.
+    #[cfg(target_arch = "x86_64")]
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p as *const i8)
+    };
 }
 
 /// Each triangle binned to band `bi`, in submission order, until `cancel` is
@@ -913,6 +959,9 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                     return;
                 }
                 for f in faces {
+                    if f + FETCH_AHEAD < n {
+                        asm.prefetch_corners(f + FETCH_AHEAD, false);
+                    }
                     if let Some((first, last)) = asm.rows(f) {
                         for r in first / region_rows..=last / region_rows {
                             job[r as usize].push(f as u32);
