@@ -512,7 +512,7 @@ struct Needs {
 fn set_up(asm: &Assembly, faces: &[u32], work: &mut ChunkWork) {
     work.clear();
     for (k, &f) in faces.iter().enumerate() {
-        if let Some(&ahead) = faces.get(k + FETCH_AHEAD) {
+        if let Some(&ahead) = faces.get(k + CORNERS_AHEAD) {
             asm.prefetch_corners(ahead as usize, true);
         }
         asm.triangle(f as usize, work);
@@ -536,7 +536,7 @@ fn set_up_chunk(asm: &Assembly, faces: &[u32], work: &mut ChunkWork, isa: Isa) {
 
 /// How many triangles ahead of the one set up (or binned) setup asks for
 /// its vertices to be brought into cache.
-const FETCH_AHEAD: usize = 8;
+const CORNERS_AHEAD: usize = 8;
 
 /// Triangles a band walks between looks at the cancel flag.
 const CANCEL_EVERY: usize = 64;
@@ -562,7 +562,7 @@ fn prefetch<T>(value: &T) {
 fn prefetch_item<T>(items: &[T], i: usize) {
     let p = items.as_ptr().wrapping_add(i) as *const u8;
     prefetch_line(p);
-    prefetch_line(p.wrapping_add(std::mem::size_of::<T>() - 1));
+    prefetch_line(p.wrapping_add(std::mem::size_of::<T>().saturating_sub(1)));
 }
 
 #[inline(always)]
@@ -959,8 +959,8 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                     return;
                 }
                 for f in faces {
-                    if f + FETCH_AHEAD < n {
-                        asm.prefetch_corners(f + FETCH_AHEAD, false);
+                    if f + CORNERS_AHEAD < n {
+                        asm.prefetch_corners(f + CORNERS_AHEAD, false);
                     }
                     if let Some((first, last)) = asm.rows(f) {
                         for r in first / region_rows..=last / region_rows {

@@ -422,7 +422,8 @@ pub fn rows_between(ymin: i64, ymax: i64, height: i32) -> Option<(i64, i64)> {
 }
 
 /// The rows a triangle inside every clip plane covers, by `prepare`'s own
-/// tests but for the columns: for binning it before it is set up.
+/// tests but for the columns (and a tiny triangle's centres): for binning
+/// it before it is set up.
 #[inline(always)]
 pub fn rows_covered(v: &[WindowVertex; 3], height: i32, cull_back: bool) -> Option<(i64, i64)> {
     facing(v, cull_back)?;
