@@ -206,7 +206,7 @@ impl Coverage {
     /// `span`, by direct evaluation (tests hold the two to each other).
     #[cfg(test)]
     pub fn covers(&self, x: i32, y: i32) -> bool {
-        self.edges.iter().all(|e| SUBPIXEL * e.a * x as i64 + e.at_row(y as i64) >= 0)
+        self.edges.iter().all(|e| e.covers(x as i64, y as i64))
     }
 }
 
