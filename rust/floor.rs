@@ -43,13 +43,24 @@ impl ShadeInputs {
     }
 }
 
-/// Shade every input chunk and write 8-bit colour.
+/// Shade every input chunk and write 8-bit colour: two chunks at a time,
+/// as the span loop's queue lights its pixels (lanes.rs `Pair`).
 #[inline(always)]
 fn pass(inputs: &ShadeInputs, m: &Material, lights: &Lights, model: SpecularModel, viewer: Viewer, rgb: &mut [u8], first: usize) {
-    for (k, out) in rgb.chunks_exact_mut(3 * LANES).enumerate() {
-        let (p, n) = (V3::from_arrays(inputs.p[first + k]), V3::from_arrays(inputs.n[first + k]));
-        let c = shade(m, lights, model, p, n, viewer.at_points(p), None).clamp01();
-        out.copy_from_slice(&rgb_levels(c));
+    let chunk = |k: usize| (V3::from_arrays(inputs.p[first + k]), V3::from_arrays(inputs.n[first + k]));
+    let count = rgb.len() / (3 * LANES);
+    let mut pairs = rgb.chunks_exact_mut(6 * LANES);
+    for (k, out) in pairs.by_ref().enumerate() {
+        let ((p0, n0), (p1, n1)) = (chunk(2 * k), chunk(2 * k + 1));
+        let (p, n) = (V3::pair(p0, p1), V3::pair(n0, n1));
+        let [c0, c1] = shade(m, lights, model, p, n, viewer.at_points(p), None).clamp01().halves();
+        out[..3 * LANES].copy_from_slice(&rgb_levels(c0));
+        out[3 * LANES..].copy_from_slice(&rgb_levels(c1));
+    }
+    let last = pairs.into_remainder();
+    if !last.is_empty() {
+        let (p, n) = chunk(count - 1);
+        last.copy_from_slice(&rgb_levels(shade(m, lights, model, p, n, viewer.at_points(p), None).clamp01()));
     }
 }
 
@@ -86,16 +97,17 @@ mod tests {
 
     #[test]
     fn the_floor_pass_computes_the_lighting_it_times() {
-        // One chunk by hand: the pass must write what shade_point gives at the
-        // same inputs (within the lanes' powf, a fraction of a level).
-        let inputs = ShadeInputs::sphere(16, 4);
+        // Nine chunks, four pairs and one alone: the pass must write what
+        // shade_point gives at the same inputs (within the lanes' powf, a
+        // fraction of a level).
+        let inputs = ShadeInputs::sphere(24, 3);
         let m = Material::default();
         let white = LightColours { ambient: Vec3::ZERO, diffuse: Vec3::ONE, specular: Vec3::ONE };
         let lights = Lights { global_ambient: Vec3::splat(0.2), lights: vec![Light::point(Vec3::new(2.0, 2.0, 3.0), crate::light::Attenuation::NONE, None, white).unwrap()] };
         let viewer = Viewer::Local(Vec3::new(0.0, 0.0, 4.0));
-        let mut rgb = vec![0u8; 16 * 4 * 3];
+        let mut rgb = vec![0u8; 24 * 3 * 3];
         pass(&inputs, &m, &lights, SpecularModel::Blinn, viewer, &mut rgb, 0);
-        for i in 0..16 * 4 {
+        for i in 0..24 * 3 {
             let p = Vec3::from_array([0, 1, 2].map(|c| inputs.p[i / LANES][c][i % LANES]));
             let n = Vec3::from_array([0, 1, 2].map(|c| inputs.n[i / LANES][c][i % LANES]));
             let c = crate::lighting::shade_point(&m, &lights, SpecularModel::Blinn, p, n, viewer.at(p)).to_array().map(crate::raster::scan::quantise);

@@ -1,5 +1,5 @@
-//! Numbers the lighting is written over: one `f32`, or `Lanes`, eight pixels
-//! at once. The lighting equations (lighting.rs, light.rs) are written once,
+//! Numbers the lighting is written over: one `f32`, `Lanes`, eight pixels
+//! at once, or a `Pair` of those, sixteen. The lighting equations (lighting.rs, light.rs) are written once,
 //! generic over `Real`, so the per-vertex and per-triangle shading and the
 //! per-pixel span shading are the same code; per-lane conditions are selects,
 //! never branches, so that a span of eight pixels compiles to vector code.
@@ -371,11 +371,108 @@ impl Real for Lanes {
     }
 }
 
+/// Two sets of lanes computed together, each operation on both in turn, so
+/// that their chains of dependent instructions interleave. The lighting of
+/// eight pixels is one chain about 200 cycles long (square roots, divisions,
+/// `powf`'s polynomials) of some 350 instructions, more than an
+/// out-of-order core holds in flight: one set at a time, it waits on each
+/// result in turn (docs/profile.md, fourteenth round).
+#[derive(Clone, Copy, Debug)]
+pub struct Pair<T>(pub T, pub T);
+
+macro_rules! pair_op {
+    ($trait:ident, $method:ident) => {
+        impl<T: $trait<Output = T>> $trait for Pair<T> {
+            type Output = Pair<T>;
+            #[inline(always)]
+            fn $method(self, o: Pair<T>) -> Pair<T> {
+                Pair(self.0.$method(o.0), self.1.$method(o.1))
+            }
+        }
+    };
+}
+pair_op!(Add, add);
+pair_op!(Sub, sub);
+pair_op!(Mul, mul);
+pair_op!(Div, div);
+pair_op!(BitAnd, bitand);
+
+impl<T: Neg<Output = T>> Neg for Pair<T> {
+    type Output = Pair<T>;
+    #[inline(always)]
+    fn neg(self) -> Pair<T> {
+        Pair(-self.0, -self.1)
+    }
+}
+
+impl<T: Not<Output = T>> Not for Pair<T> {
+    type Output = Pair<T>;
+    #[inline(always)]
+    fn not(self) -> Pair<T> {
+        Pair(!self.0, !self.1)
+    }
+}
+
+impl<T: Real> Real for Pair<T> {
+    type Mask = Pair<T::Mask>;
+    #[inline(always)]
+    fn splat(v: f32) -> Pair<T> {
+        Pair(T::splat(v), T::splat(v))
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Pair<T> {
+        Pair(self.0.sqrt(), self.1.sqrt())
+    }
+    #[inline(always)]
+    fn max(self, o: Pair<T>) -> Pair<T> {
+        Pair(self.0.max(o.0), self.1.max(o.1))
+    }
+    #[inline(always)]
+    fn min(self, o: Pair<T>) -> Pair<T> {
+        Pair(self.0.min(o.0), self.1.min(o.1))
+    }
+    #[inline(always)]
+    fn gt(self, o: Pair<T>) -> Self::Mask {
+        Pair(self.0.gt(o.0), self.1.gt(o.1))
+    }
+    #[inline(always)]
+    fn lt(self, o: Pair<T>) -> Self::Mask {
+        Pair(self.0.lt(o.0), self.1.lt(o.1))
+    }
+    #[inline(always)]
+    fn le(self, o: Pair<T>) -> Self::Mask {
+        Pair(self.0.le(o.0), self.1.le(o.1))
+    }
+    #[inline(always)]
+    fn eq(self, o: Pair<T>) -> Self::Mask {
+        Pair(self.0.eq(o.0), self.1.eq(o.1))
+    }
+    #[inline(always)]
+    fn is_finite(self) -> Self::Mask {
+        Pair(self.0.is_finite(), self.1.is_finite())
+    }
+    #[inline(always)]
+    fn select(m: Self::Mask, a: Pair<T>, b: Pair<T>) -> Pair<T> {
+        Pair(T::select(m.0, a.0, b.0), T::select(m.1, a.1, b.1))
+    }
+    #[inline(always)]
+    fn any(m: Self::Mask) -> bool {
+        T::any(m.0) || T::any(m.1)
+    }
+    #[inline(always)]
+    fn powf(self, p: f32) -> Pair<T> {
+        Pair(self.0.powf(p), self.1.powf(p))
+    }
+}
+
 /// `log2(x)` for finite `x > 0`, to about 1e-7 absolute: `x = m 2^e` with
 /// `m` in [sqrt(1/2), sqrt(2)), and `log2 m = 2 atanh(t) / ln 2` for
 /// `t = (m - 1) / (m + 1)`, `|t| <= 0.172`, by its series to `t^9` (the
 /// first term left out, `t^11 / 11`, is below 4e-10). Branch-free, so that
-/// it vectorises.
+/// it vectorises. Both polynomials here are summed as Estrin's scheme has
+/// it, pairs of terms and then pairs of those: the lighting waits on their
+/// results, and Horner's form is twice as many dependent steps (the
+/// shading floor took 0.92 of its time, docs/profile.md, fourteenth round).
 #[inline(always)]
 pub fn log2(x: f32) -> f32 {
     // Subnormals: scale into the normal range first.
@@ -389,13 +486,15 @@ pub fn log2(x: f32) -> f32 {
     let t = (m - 1.0) / (m + 1.0);
     let t2 = t * t;
     const C: [f32; 5] = [2.885_39, 0.961_796_7, 0.577_078, 0.412_198_57, 0.320_598_9];
-    e + t * (C[0] + t2 * (C[1] + t2 * (C[2] + t2 * (C[3] + t2 * C[4]))))
+    let t4 = t2 * t2;
+    e + t * ((C[0] + t2 * C[1]) + t4 * ((C[2] + t2 * C[3]) + t4 * C[4]))
 }
 
 /// `2^y`, to about 2e-7 relative, 0 below 2^-126 and infinite from 2^127.5:
 /// `y = n + f` with `n` the nearest integer (by the 1.5 * 2^23 rounding
 /// trick, which needs no float-to-int conversion) and `|f| <= 1/2`, `2^f`
-/// by its Taylor series to `f^7` (the next term is below 6e-9).
+/// by its Taylor series to `f^7` (the next term is below 6e-9), summed as
+/// `log2`'s is.
 #[inline(always)]
 pub fn exp2(y: f32) -> f32 {
     const ROUND: f32 = 12_582_912.0;
@@ -404,7 +503,8 @@ pub fn exp2(y: f32) -> f32 {
     let n = (y + ROUND) - ROUND;
     let f = y - n;
     const C: [f32; 7] = [0.693_147_2, 0.240_226_5, 0.055_504_11, 0.009_618_129, 0.001_333_355_8, 1.540_353e-4, 1.525_273_4e-5];
-    let p = 1.0 + f * (C[0] + f * (C[1] + f * (C[2] + f * (C[3] + f * (C[4] + f * (C[5] + f * C[6]))))));
+    let (f2, f4) = (f * f, (f * f) * (f * f));
+    let p = ((1.0 + f * C[0]) + f2 * (C[1] + f * C[2])) + f4 * ((C[3] + f * C[4]) + f2 * (C[5] + f * C[6]));
     // 2^n by building the exponent bits: n + 127 lies in [0, 255] here.
     let biased = (y + ROUND).to_bits().wrapping_sub(ROUND.to_bits()).wrapping_add(127);
     pick(flag(y <= -127.0), 0.0, pick(flag(y >= 128.0), f32::INFINITY, p * f32::from_bits(biased << 23)))
@@ -470,6 +570,19 @@ impl V3<Lanes> {
     #[inline(always)]
     pub fn lane(self, k: usize) -> Vec3 {
         Vec3::new(self.x.lane(k), self.y.lane(k), self.z.lane(k))
+    }
+}
+
+impl<T: Real> V3<Pair<T>> {
+    /// Two sets of points as one.
+    #[inline(always)]
+    pub fn pair(a: V3<T>, b: V3<T>) -> V3<Pair<T>> {
+        V3 { x: Pair(a.x, b.x), y: Pair(a.y, b.y), z: Pair(a.z, b.z) }
+    }
+    /// The two sets again.
+    #[inline(always)]
+    pub fn halves(self) -> [V3<T>; 2] {
+        [V3 { x: self.x.0, y: self.y.0, z: self.z.0 }, V3 { x: self.x.1, y: self.y.1, z: self.z.1 }]
     }
 }
 

@@ -277,6 +277,47 @@ mod tests {
     }
 
     #[test]
+    fn two_sets_of_lanes_lit_together_give_each_its_own_bits() {
+        // `Pair` (the Phong queue's and the shading floor's sixteen points)
+        // against each set of eight lit alone, exactly: it must only
+        // interleave the two computations. One set lies where a spot light
+        // reaches no lane and faces away from a point light, so that alone
+        // it takes the early outs that the pair, lit in the other set, does not.
+        use crate::lanes::Lanes;
+        let colours = LightColours { ambient: Vec3::splat(0.1), diffuse: Vec3::new(1.0, 0.8, 0.6), specular: Vec3::ONE };
+        let att = Attenuation::new(1.0, 0.2, 0.05).unwrap();
+        let lights = Lights {
+            global_ambient: Vec3::splat(0.2),
+            lights: vec![
+                Light::point(Vec3::new(0.0, 2.0, 0.0), att, None, colours).unwrap(),
+                Light::spot(Vec3::new(0.0, 3.0, 0.0), -Vec3::Y, 40.0, 60.0, 1.7, att, None, colours).unwrap(),
+            ],
+        };
+        let m = Material::new("m", Vec3::splat(0.3), Vec3::new(0.7, 0.5, 0.3), Vec3::splat(0.6), Vec3::splat(0.01), 24.0).unwrap();
+        let lit = |k: usize| (Vec3::new(0.1 * k as f32 - 0.4, 0.0, 0.05 * k as f32), Vec3::new(0.1, 1.0, -0.05 * k as f32).normalize());
+        let dark = |k: usize| (Vec3::new(5.0 + k as f32, 0.0, 1.0), -Vec3::Y);
+        let set = |f: &dyn Fn(usize) -> (Vec3, Vec3)| {
+            let lane = |g: &dyn Fn(usize) -> f32| Lanes::from_fn(g);
+            let p = V3 { x: lane(&|k| f(k).0.x), y: lane(&|k| f(k).0.y), z: lane(&|k| f(k).0.z) };
+            let n = V3 { x: lane(&|k| f(k).1.x), y: lane(&|k| f(k).1.y), z: lane(&|k| f(k).1.z) };
+            (p, n)
+        };
+        for model in [SpecularModel::Blinn, SpecularModel::Phong] {
+            let viewer = Viewer::Local(Vec3::new(0.5, 1.0, 4.0));
+            let ((p0, n0), (p1, n1)) = (set(&lit), set(&dark));
+            let (p, n) = (V3::pair(p0, p1), V3::pair(n0, n1));
+            let [c0, c1] = shade(&m, &lights, model, p, n, viewer.at_points(p), None).halves();
+            for (together, (p, n)) in [(c0, (p0, n0)), (c1, (p1, n1))] {
+                let alone = shade(&m, &lights, model, p, n, viewer.at_points(p), None);
+                for k in 0..crate::lanes::LANES {
+                    assert_eq!(together.lane(k).to_array(), alone.lane(k).to_array(), "{model:?} lane {k}");
+                }
+            }
+            assert!(c1.lane(0).max_element() < c0.lane(0).min_element(), "the second set is the darker: {} vs {}", c1.lane(0), c0.lane(0));
+        }
+    }
+
+    #[test]
     fn glossiness_zero_and_huge_are_finite() {
         let lights = Lights { global_ambient: Vec3::ZERO, lights: vec![Light::directional(-Vec3::Y, white()).unwrap()] };
         let v = Vec3::new(1.0, 1.0, 0.0).normalize();

@@ -57,9 +57,9 @@ impl ShadeContext<'_> {
         }
     }
 
-    /// `light` at a span step's pixels.
+    /// `light` at a span step's pixels (or two steps', `Pair`).
     #[inline(always)]
-    pub fn light_points(&self, m: u32, p: V3<Lanes>, n: V3<Lanes>, tint: Option<V3<Lanes>>) -> V3<Lanes> {
+    pub fn light_points<R: Real>(&self, m: u32, p: V3<R>, n: V3<R>, tint: Option<V3<R>>) -> V3<R> {
         shade(&self.materials[m as usize], self.lights, self.model, p, n, self.viewer.at_points(p), tint)
     }
 
@@ -332,7 +332,7 @@ impl<const TINTED: bool, const TEXTURED: bool> SpanShader<Triangle> for PhongSha
         }
     }
     #[inline(always)]
-    fn light_queued(&self, material: u32, p: V3<Lanes>, n: V3<Lanes>) -> (V3<Lanes>, V3<Lanes>) {
+    fn light_queued<R: Real>(&self, material: u32, p: V3<R>, n: V3<R>) -> (V3<R>, V3<R>) {
         let c = self.0.light_points(material, p, n, None);
         (c, c.clamp01())
     }

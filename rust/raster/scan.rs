@@ -118,12 +118,12 @@ pub trait SpanShader<T>: Sync {
     /// The colour, linear and clamped, of queued points. Only called for
     /// points that `deferred` gave: a shader that gives none needs none.
     #[inline(always)]
-    fn light_queued(&self, _material: u32, _p: V3<Lanes>, _n: V3<Lanes>) -> (V3<Lanes>, V3<Lanes>) {
+    fn light_queued<R: Real>(&self, _material: u32, _p: V3<R>, _n: V3<R>) -> (V3<R>, V3<R>) {
         (V3::splat(Vec3::ZERO), V3::splat(Vec3::ZERO))
     }
 }
 
-/// Pixels that passed the depth test, waiting to be lit `LANES` at a time.
+/// Pixels that passed the depth test, waiting to be lit `QUEUED` at a time.
 /// Most of a Phong triangle's span steps carry two or three pixels of their
 /// eight lanes (a triangle of the bunny at 1080p is a few pixels a row), and
 /// the lighting costs the same however few: queued from step to step and
@@ -136,11 +136,15 @@ pub trait SpanShader<T>: Sync {
 pub struct Deferred {
     len: usize,
     material: u32,
-    index: [usize; LANES],
-    // Arrays, not `Lanes`: written one lane at a time.
-    p: [[f32; LANES]; 3],
-    n: [[f32; LANES]; 3],
+    index: [usize; QUEUED],
+    // Arrays, not `Lanes`: written one lane at a time. Two sets of lanes, lit together (lanes.rs `Pair`).
+    p: [[[f32; LANES]; 3]; 2],
+    n: [[[f32; LANES]; 3]; 2],
 }
+
+/// How many pixels the queue lights at once: two sets of lanes, whose
+/// lighting interleaves (lanes.rs `Pair`).
+const QUEUED: usize = 2 * LANES;
 
 impl Default for Deferred {
     fn default() -> Deferred {
@@ -150,20 +154,35 @@ impl Default for Deferred {
 
 impl Deferred {
     pub fn new() -> Deferred {
-        Deferred { len: 0, material: 0, index: [0; LANES], p: [[0.0; LANES]; 3], n: [[0.0; LANES]; 3] }
+        Deferred { len: 0, material: 0, index: [0; QUEUED], p: [[[0.0; LANES]; 3]; 2], n: [[[0.0; LANES]; 3]; 2] }
     }
 
-    /// Light what is queued with `shader` (the one that deferred it) and write its colour.
+    /// Light what is queued with `shader` (the one that deferred it) and write
+    /// its colour: one set of lanes where it fits in one, else both together.
     #[inline(always)]
     pub fn flush<T, S: SpanShader<T>>(&mut self, shader: &S, band: &mut Band) {
-        if self.len == 0 {
-            return;
+        let (p0, n0) = (V3::from_arrays(self.p[0]), V3::from_arrays(self.n[0]));
+        if self.len > LANES {
+            let (p1, n1) = (V3::from_arrays(self.p[1]), V3::from_arrays(self.n[1]));
+            let (linear, clamped) = shader.light_queued(self.material, V3::pair(p0, p1), V3::pair(n0, n1));
+            let ([l0, l1], [c0, c1]) = (linear.halves(), clamped.halves());
+            self.write(band, 0, l0, c0);
+            self.write(band, 1, l1, c1);
+        } else if self.len > 0 {
+            let (linear, clamped) = shader.light_queued(self.material, p0, n0);
+            self.write(band, 0, linear, clamped);
         }
-        let (linear, clamped) = shader.light_queued(self.material, V3::from_arrays(self.p), V3::from_arrays(self.n));
+        self.len = 0;
+    }
+
+    /// Write the colours of the queue's set of lanes `half`, lit.
+    #[inline(always)]
+    fn write(&self, band: &mut Band, half: usize, linear: V3<Lanes>, clamped: V3<Lanes>) {
         // Scattered pixels, written one at a time from the levels' lanes
         // (fewer instructions than gathering `rgb_levels` first, bunny and sphere, Phong).
         let levels = [quantise_lanes(clamped.x), quantise_lanes(clamped.y), quantise_lanes(clamped.z)];
-        for (k, &i) in self.index[..self.len].iter().enumerate() {
+        let first = half * LANES;
+        for (k, &i) in self.index[first..].iter().take(self.len.saturating_sub(first).min(LANES)).enumerate() {
             band.rgb[3 * i..3 * i + 3].copy_from_slice(&[levels[0][k] as u8, levels[1][k] as u8, levels[2][k] as u8]);
             if let Some(l) = band.linear.as_deref_mut() {
                 l[3 * i..3 * i + 3].copy_from_slice(&linear.lane(k).to_array());
@@ -172,10 +191,9 @@ impl Deferred {
                 c[3 * i..3 * i + 3].copy_from_slice(&clamped.lane(k).to_array());
             }
         }
-        self.len = 0;
     }
 
-    /// Queue the lanes set in `passed` of the step at pixel `i`, lighting whenever eight wait.
+    /// Queue the lanes set in `passed` of the step at pixel `i`, lighting whenever `QUEUED` wait.
     #[inline(always)]
     fn push<T, S: SpanShader<T>>(&mut self, shader: &S, band: &mut Band, i: usize, passed: u32, (material, p, n): (u32, V3<Lanes>, V3<Lanes>)) {
         if self.len > 0 && self.material != material {
@@ -184,13 +202,13 @@ impl Deferred {
         self.material = material;
         let (p, n) = (p.to_arrays(), n.to_arrays());
         for k in set_lanes(passed) {
-            let j = self.len;
+            let (j, h, at) = (self.len, self.len / LANES, self.len % LANES);
             self.index[j] = i + k;
             for c in 0..3 {
-                (self.p[c][j], self.n[c][j]) = (p[c][k], n[c][k]);
+                (self.p[h][c][at], self.n[h][c][at]) = (p[c][k], n[c][k]);
             }
             self.len += 1;
-            if self.len == LANES {
+            if self.len == QUEUED {
                 self.flush(shader, band);
             }
         }
