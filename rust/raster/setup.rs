@@ -335,6 +335,8 @@ const ATTR: usize = 5;
 /// The planes, with one spare so that setup's loop over them is a whole
 /// number of 256-bit vectors of f64.
 const PLANES: usize = ATTR + ATTRIBUTES + 1;
+// `Prepared::finish` writes a vertex's row of plane values in this order.
+const _: () = assert!(Z == 0 && Q == 1 && U == 2 && ATTR == 5 && ATTRIBUTES == 6 && PLANES == 12);
 
 /// A triangle's planes as a structure of arrays, so that setup computes
 /// them together (its loop over them vectorises); indexed by `Z`, `Q`, `U`, `ATTR`.
@@ -529,32 +531,27 @@ impl Prepared {
         // The origin: vertex 0 moved into the covered rows' and columns' centres.
         let ox = x0.clamp(self.first_col as f64 + 0.5, self.last_col as f64 + 0.5);
         let oy = y0.clamp(cov.first_row as f64 + 0.5, cov.last_row as f64 + 0.5);
-        // Each plane's value at this triangle's vertex k, `w[k][plane]`.
-        let mut w = [[0.0f64; PLANES]; 3];
-        for (k, (wk, vk)) in w.iter_mut().zip(v).enumerate() {
-            wk[Z] = vk.z;
-            wk[Q] = vk.inv_w;
-            match &self.bary {
+        // Each plane's value at this triangle's vertex k, `w[k][plane]`: its
+        // weights over the original triangle's vertices, and its attributes.
+        // A row is one array value, not element writes: the plane loop below
+        // reads it four at a time, and a vector load of several narrower
+        // stores waits for them to reach the cache (a failed store-to-load
+        // forward, docs/profile.md, fourteenth round).
+        let row = |k: usize| -> [f64; PLANES] {
+            let iw = v[k].inv_w;
+            let (b, a) = match &self.bary {
                 // The original triangle: each weight is 1 at its own vertex, and
                 // the attributes are read, with no mixing to pay for.
-                None => {
-                    wk[U + k] = vk.inv_w;
-                    for j in 0..ATTRIBUTES {
-                        wk[ATTR + j] = attrs[k][j] * vk.inv_w;
-                    }
-                }
+                None => (DVec3::AXES[k], attrs[k]),
                 // A clipped piece's vertex: mixed from the original vertices'.
                 Some(bary) => {
                     let b = bary[k];
-                    for i in 0..3 {
-                        wk[U + i] = b[i] * vk.inv_w;
-                    }
-                    for j in 0..ATTRIBUTES {
-                        wk[ATTR + j] = (b.x * attrs[0][j] + b.y * attrs[1][j] + b.z * attrs[2][j]) * vk.inv_w;
-                    }
+                    (b, std::array::from_fn(|j| b.x * attrs[0][j] + b.y * attrs[1][j] + b.z * attrs[2][j]))
                 }
-            }
-        }
+            };
+            [v[k].z, iw, b.x * iw, b.y * iw, b.z * iw, a[0] * iw, a[1] * iw, a[2] * iw, a[3] * iw, a[4] * iw, a[5] * iw, 0.0]
+        };
+        let w = [row(0), row(1), row(2)];
         // The plane sum_k w_k lambda_k of each: value w_0 at vertex 0, taken at the origin.
         let (ex, ey) = (ox - x0, oy - y0);
         let mut planes = Planes::default();
