@@ -109,7 +109,7 @@ pub trait SpanShader<T>: Sync {
     const UNIFORM: bool = false;
     fn shade(&self, tri: &T, px: &Pixels) -> (V3<Lanes>, V3<Lanes>);
     /// Plain Phong: the material, points and unit normals that a step
-    /// lights, for the walker to queue and light eight at a time
+    /// lights, for the walker to queue and light sixteen at a time
     /// (`Deferred`); None, the default: the step is shaded at once.
     #[inline(always)]
     fn deferred(&self, _tri: &T, _px: &Pixels) -> Option<(u32, V3<Lanes>, V3<Lanes>)> {
