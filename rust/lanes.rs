@@ -1,8 +1,9 @@
 //! Numbers the lighting is written over: one `f32`, `Lanes`, eight pixels
-//! at once, or a `Pair` of those, sixteen. The lighting equations (lighting.rs, light.rs) are written once,
-//! generic over `Real`, so the per-vertex and per-triangle shading and the
-//! per-pixel span shading are the same code; per-lane conditions are selects,
-//! never branches, so that a span of eight pixels compiles to vector code.
+//! at once, or a `Pair` of those, sixteen. The lighting equations
+//! (lighting.rs, light.rs) are written once, generic over `Real`, so the
+//! per-vertex and per-triangle shading and the per-pixel span shading are
+//! the same code; per-lane conditions are selects, never branches, so that a
+//! span of eight pixels compiles to vector code.
 //!
 //! No operation is fused (no `mul_add`): the image is then the same bit for
 //! bit whichever instruction set the span loop was compiled for (render.rs
