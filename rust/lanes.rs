@@ -504,7 +504,8 @@ pub fn exp2(y: f32) -> f32 {
     let n = (y + ROUND) - ROUND;
     let f = y - n;
     const C: [f32; 7] = [0.693_147_2, 0.240_226_5, 0.055_504_11, 0.009_618_129, 0.001_333_355_8, 1.540_353e-4, 1.525_273_4e-5];
-    let (f2, f4) = (f * f, (f * f) * (f * f));
+    let f2 = f * f;
+    let f4 = f2 * f2;
     let p = ((1.0 + f * C[0]) + f2 * (C[1] + f * C[2])) + f4 * ((C[3] + f * C[4]) + f2 * (C[5] + f * C[6]));
     // 2^n by building the exponent bits: n + 127 lies in [0, 255] here.
     let biased = (y + ROUND).to_bits().wrapping_sub(ROUND.to_bits()).wrapping_add(127);

@@ -415,8 +415,9 @@ pub fn y_extent(v: &[WindowVertex]) -> (i64, i64) {
     v.iter().fold((i64::MAX, i64::MIN), |(lo, hi), p| (lo.min(p.y), hi.max(p.y)))
 }
 
-/// The first and last image rows (of `height`) whose pixel centres lie
-/// between window heights `ymin` and `ymax`; None where there are none.
+/// The first and last image rows (of `height`; or columns, of the width)
+/// whose pixel centres lie between window coordinates `ymin` and `ymax`
+/// (sub-pixel units); None where there are none.
 #[inline(always)]
 pub fn rows_between(ymin: i64, ymax: i64, height: i32) -> Option<(i64, i64)> {
     let (first, last) = (ceil_div(ymin - HALF_PIXEL, SUBPIXEL).max(0), floor_div(ymax - HALF_PIXEL, SUBPIXEL).min(height as i64 - 1));
@@ -444,10 +445,7 @@ pub fn prepare(v: [WindowVertex; 3], bary: Option<[DVec3; 3]>, width: i32, heigh
     let (first_row, last_row) = rows_between(ymin, ymax, height)?;
     let xmin = v[0].x.min(v[1].x).min(v[2].x);
     let xmax = v[0].x.max(v[1].x).max(v[2].x);
-    let (first_col, last_col) = (ceil_div(xmin - HALF_PIXEL, SUBPIXEL).max(0), floor_div(xmax - HALF_PIXEL, SUBPIXEL).min(width as i64 - 1));
-    if first_col > last_col {
-        return None;
-    }
+    let (first_col, last_col) = rows_between(xmin, xmax, width)?;
     // Edge k is opposite vertex k, directed so that the interior is on its
     // positive side: around the triangle one way or the other, by its winding.
     let edges = if area > 0 {
@@ -767,8 +765,7 @@ mod tests {
         let box_holds_a_centre = |t: &[WindowVertex; 3]| {
             let (x0, x1) = (t.iter().map(|v| v.x).min().unwrap(), t.iter().map(|v| v.x).max().unwrap());
             let (y0, y1) = y_extent(t);
-            let holds = |lo: i64, hi: i64, n: i32| ceil_div(lo - HALF_PIXEL, SUBPIXEL).max(0) <= floor_div(hi - HALF_PIXEL, SUBPIXEL).min(n as i64 - 1);
-            holds(x0, x1, w) && holds(y0, y1, h)
+            rows_between(x0, x1, w).is_some() && rows_between(y0, y1, h).is_some()
         };
         let dropped = tris.iter().filter(|t| box_holds_a_centre(t) && prepare(**t, None, w, h, false).is_none()).count();
         assert!(dropped > 20, "only {dropped} of {} triangles dropped by the tiny test", tris.len());
