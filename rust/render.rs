@@ -1235,6 +1235,58 @@ mod tests {
     }
 
     #[test]
+    fn queued_phong_pixels_of_overlapping_triangles_land_in_drawing_order() {
+        // A far triangle, then a near one, placed at random in an image of one
+        // band (16 rows): the far one's last pixels wait in one of the queues
+        // (scattered pixels, or a whole step) while the near one's first pixels,
+        // often over them, go into the other. Each pixel's colour must be that of
+        // the triangle the id buffer names, bit for bit as it draws alone: a
+        // queue lit out of order leaves the far triangle's colour under the near
+        // one's id.
+        let mut seed = 0x2545f4914f6cdd1du64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let colours = LightColours { ambient: Vec3::ZERO, diffuse: Vec3::ONE, specular: Vec3::ONE };
+        // One world unit a pixel: x in [-32, 32], y in [-8, 8].
+        let cam = Camera::new(DVec3::new(0.0, 0.0, 10.0), DVec3::ZERO, DVec3::Y, Projection::Orthographic { height: 16.0 }, 0.1, 100.0).unwrap();
+        let draw = |p: &[Vec3], n: &[Vec3]| {
+            let faces = (0..p.len() as u32 / 3).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]).collect();
+            let mesh = Mesh::new(p.to_vec(), faces, Some(n.to_vec()), None).unwrap();
+            let mut scene = Scene { items: vec![SceneItem { mesh: Arc::new(mesh), material: None, transform: Transform::IDENTITY }], ..Default::default() };
+            scene.lights.push(Light::point(Vec3::new(4.0, 6.0, 20.0), crate::light::Attenuation::NONE, None, colours).unwrap());
+            render(&scene, &cam, &RenderSettings { width: 64, height: 16, ids: true, threads: Some(1), ..Default::default() }, &AtomicBool::new(false)).unwrap()
+        };
+        let (mut near_over_far, mut checked) = (0, 0);
+        for _ in 0..300 {
+            let (mut p, mut n) = (Vec::new(), Vec::new());
+            for z in [-1.0, 1.0] {
+                for _ in 0..3 {
+                    p.push(Vec3::new(68.0 * next() - 34.0, 18.0 * next() - 9.0, z));
+                    n.push(Vec3::new(next() - 0.5, next() - 0.5, 1.0).normalize());
+                }
+            }
+            let (both, far, near) = (draw(&p, &n), draw(&p[..3], &n[..3]), draw(&p[3..], &n[3..]));
+            let (ids, far_ids) = (both.ids.as_ref().unwrap(), far.ids.as_ref().unwrap());
+            for i in 0..ids.len() {
+                let alone = match ids[i] {
+                    0 => &far,
+                    1 => &near,
+                    _ => continue,
+                };
+                assert_eq!(both.rgb[3 * i..3 * i + 3], alone.rgb[3 * i..3 * i + 3], "pixel {i}, triangle {}", ids[i]);
+                checked += 1;
+                near_over_far += (ids[i] == 1 && far_ids[i] == 0) as usize;
+            }
+        }
+        // The near triangle drew over the far one at many pixels.
+        assert!(near_over_far > 2000 && checked > near_over_far, "{near_over_far} of {checked}");
+    }
+
+    #[test]
     fn culling_the_hidden_back_faces_of_a_closed_mesh_changes_no_pixel() {
         // The same torus, alone (closed: its back faces are culled) and with one
         // more triangle behind the camera (open: they are drawn and depth-tested).

@@ -127,12 +127,19 @@ pub trait SpanShader<T>: Sync {
 /// Most of a Phong triangle's span steps carry two or three pixels of their
 /// eight lanes (a triangle of the bunny at 1080p is a few pixels a row), and
 /// the lighting costs the same however few: queued from step to step and
-/// triangle to triangle, every lighting call is full. Depth, ids,
-/// barycentrics and view depth are written when a pixel is queued, its
-/// colour when it is lit, in queue order, so that where a later triangle
-/// covers the same pixel its colour still lands last. The band's walk
-/// empties the queue at the end of each run of deferring triangles, so before
-/// a triangle that does not defer draws, and at the band's end (render.rs `walk_run`).
+/// triangle to triangle, every lighting call is full. A step whose pixels
+/// all passed (most of a large triangle's) waits whole, as the vectors it
+/// was computed in, two such steps lit together: copied lane by lane into
+/// the scattered queue it would cost more than its lighting saves
+/// (docs/profile.md, fifteenth round). Depth, ids, barycentrics and view
+/// depth are written when a pixel is queued, its colour when it is lit, so
+/// where a later triangle covers a queued pixel its colour must still land
+/// last: within each of the two queues pixels are lit in queue order, and a
+/// triangle's first pixel into one queue first lights the other if that
+/// holds an earlier triangle's (`begin_triangle`), so the two never hold
+/// the same pixel. The band's walk empties both at the end of each run of
+/// deferring triangles, so before a triangle that does not defer draws, and
+/// at the band's end (render.rs `walk_run`).
 pub struct Deferred {
     len: usize,
     material: u32,
@@ -140,6 +147,16 @@ pub struct Deferred {
     // Arrays, not `Lanes`: written one lane at a time. Two sets of lanes, lit together (lanes.rs `Pair`).
     p: [[[f32; LANES]; 3]; 2],
     n: [[[f32; LANES]; 3]; 2],
+    /// Whole steps waiting (at most one: two are lit at once), with their
+    /// material, first pixel, points and normals.
+    whole: usize,
+    whole_material: u32,
+    whole_at: usize,
+    whole_p: V3<Lanes>,
+    whole_n: V3<Lanes>,
+    /// Whether the scattered queue, and the whole step, hold an earlier
+    /// triangle's pixels (which the one being drawn may cover).
+    older: [bool; 2],
 }
 
 /// How many pixels the queue lights at once: two sets of lanes, whose
@@ -154,13 +171,38 @@ impl Default for Deferred {
 
 impl Deferred {
     pub fn new() -> Deferred {
-        Deferred { len: 0, material: 0, index: [0; QUEUED], p: [[[0.0; LANES]; 3]; 2], n: [[[0.0; LANES]; 3]; 2] }
+        let zero = V3::splat(Vec3::ZERO);
+        Deferred {
+            len: 0,
+            material: 0,
+            index: [0; QUEUED],
+            p: [[[0.0; LANES]; 3]; 2],
+            n: [[[0.0; LANES]; 3]; 2],
+            whole: 0,
+            whole_material: 0,
+            whole_at: 0,
+            whole_p: zero,
+            whole_n: zero,
+            older: [false; 2],
+        }
     }
 
-    /// Light what is queued with `shader` (the one that deferred it) and write
-    /// its colour: one set of lanes where it fits in one, else both together.
+    /// A triangle starts drawing: what waits now is an earlier triangle's.
+    #[inline(always)]
+    pub fn begin_triangle(&mut self) {
+        self.older = [self.len > 0, self.whole > 0];
+    }
+
+    /// Light everything queued with `shader` (the one that deferred it) and write its colour.
     #[inline(always)]
     pub fn flush<T, S: SpanShader<T>>(&mut self, shader: &S, band: &mut Band) {
+        self.flush_scattered(shader, band);
+        self.flush_whole(shader, band);
+    }
+
+    /// Light the scattered queue: one set of lanes where it fits in one, else both together.
+    #[inline(always)]
+    fn flush_scattered<T, S: SpanShader<T>>(&mut self, shader: &S, band: &mut Band) {
         let (p0, n0) = (V3::from_arrays(self.p[0]), V3::from_arrays(self.n[0]));
         if self.len > LANES {
             let (p1, n1) = (V3::from_arrays(self.p[1]), V3::from_arrays(self.n[1]));
@@ -173,6 +215,18 @@ impl Deferred {
             self.write(band, 0, linear, clamped);
         }
         self.len = 0;
+        self.older[0] = false;
+    }
+
+    /// Light the whole step waiting, if any, alone.
+    #[inline(always)]
+    fn flush_whole<T, S: SpanShader<T>>(&mut self, shader: &S, band: &mut Band) {
+        if self.whole > 0 {
+            let (linear, clamped) = shader.light_queued(self.whole_material, self.whole_p, self.whole_n);
+            write_whole(band, self.whole_at, linear, clamped);
+        }
+        self.whole = 0;
+        self.older[1] = false;
     }
 
     /// Write the colours of the queue's set of lanes `half`, lit.
@@ -184,20 +238,21 @@ impl Deferred {
         let first = half * LANES;
         for (k, &i) in self.index[first..].iter().take(self.len.saturating_sub(first).min(LANES)).enumerate() {
             band.rgb[3 * i..3 * i + 3].copy_from_slice(&[levels[0][k] as u8, levels[1][k] as u8, levels[2][k] as u8]);
-            if let Some(l) = band.linear.as_deref_mut() {
-                l[3 * i..3 * i + 3].copy_from_slice(&linear.lane(k).to_array());
-            }
-            if let Some(c) = band.colour.as_deref_mut() {
-                c[3 * i..3 * i + 3].copy_from_slice(&clamped.lane(k).to_array());
-            }
+            write_float_colours(band, i, k, &linear, &clamped);
         }
     }
 
     /// Queue the lanes set in `passed` of the step at pixel `i`, lighting whenever `QUEUED` wait.
     #[inline(always)]
     fn push<T, S: SpanShader<T>>(&mut self, shader: &S, band: &mut Band, i: usize, passed: u32, (material, p, n): (u32, V3<Lanes>, V3<Lanes>)) {
+        if passed == Mask::ALL_BITS {
+            return self.push_whole(shader, band, i, (material, p, n));
+        }
+        if self.older[1] {
+            self.flush_whole(shader, band);
+        }
         if self.len > 0 && self.material != material {
-            self.flush(shader, band);
+            self.flush_scattered(shader, band);
         }
         self.material = material;
         let (p, n) = (p.to_arrays(), n.to_arrays());
@@ -209,9 +264,50 @@ impl Deferred {
             }
             self.len += 1;
             if self.len == QUEUED {
-                self.flush(shader, band);
+                self.flush_scattered(shader, band);
             }
         }
+    }
+
+    /// Queue a whole step at pixel `i`: the second lights both together.
+    #[inline(always)]
+    fn push_whole<T, S: SpanShader<T>>(&mut self, shader: &S, band: &mut Band, i: usize, (material, p, n): (u32, V3<Lanes>, V3<Lanes>)) {
+        if self.older[0] {
+            self.flush_scattered(shader, band);
+        }
+        if self.whole > 0 && self.whole_material != material {
+            self.flush_whole(shader, band);
+        }
+        if self.whole == 0 {
+            (self.whole, self.whole_material, self.whole_at, self.whole_p, self.whole_n) = (1, material, i, p, n);
+            return;
+        }
+        let (linear, clamped) = shader.light_queued(material, V3::pair(self.whole_p, p), V3::pair(self.whole_n, n));
+        let ([l0, l1], [c0, c1]) = (linear.halves(), clamped.halves());
+        write_whole(band, self.whole_at, l0, c0);
+        write_whole(band, i, l1, c1);
+        self.whole = 0;
+        self.older[1] = false;
+    }
+}
+
+/// Write a lit whole step's colours at pixel `i`: its 8-bit levels as one copy.
+#[inline(always)]
+fn write_whole(band: &mut Band, i: usize, linear: V3<Lanes>, clamped: V3<Lanes>) {
+    write_rgb(band.rgb, i, Mask::ALL_BITS, &rgb_levels(clamped));
+    if band.linear.is_some() || band.colour.is_some() {
+        (0..LANES).for_each(|k| write_float_colours(band, i + k, k, &linear, &clamped));
+    }
+}
+
+/// Lane `k`'s linear and clamped colour at pixel `i`, where those outputs are wanted.
+#[inline(always)]
+fn write_float_colours(band: &mut Band, i: usize, k: usize, linear: &V3<Lanes>, clamped: &V3<Lanes>) {
+    if let Some(l) = band.linear.as_deref_mut() {
+        l[3 * i..3 * i + 3].copy_from_slice(&linear.lane(k).to_array());
+    }
+    if let Some(c) = band.colour.as_deref_mut() {
+        c[3 * i..3 * i + 3].copy_from_slice(&clamped.lane(k).to_array());
     }
 }
 
@@ -343,6 +439,7 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
     if first > last {
         return;
     }
+    queue.begin_triangle();
     let want_linear = band.linear.is_some();
     let zero = Lanes::splat(0.0);
     let need_b = S::WEIGHTS || (S::LINEAR_WEIGHTS && want_linear) || band.bary.is_some();

@@ -249,12 +249,15 @@ impl SpanWalker {
             lo = lo.max(if b.kind == BoundKind::Lower { b.q } else { i64::MIN });
             hi = hi.min(if b.kind == BoundKind::Upper { b.q } else { i64::MAX });
             row_in &= b.kind != BoundKind::Row || b.q >= 0;
+            // The remainder's carry as a mask (all ones where r reaches s; r < 2s),
+            // not a branch: which rows carry follows the edge's slope, and a branch
+            // on it was mispredicted often enough to be the loop's hottest line
+            // (docs/profile.md, fifteenth round).
             b.q += b.dq;
             b.r += b.dr;
-            if b.r >= b.s {
-                b.r -= b.s;
-                b.q += 1;
-            }
+            let carry = (b.s - 1 - b.r) >> 63;
+            b.r -= b.s & carry;
+            b.q -= carry;
         }
         if row_in && lo <= hi {
             (lo as i32, hi as i32 + 1)
