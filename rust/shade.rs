@@ -322,6 +322,7 @@ fn pixel_position(px: &Pixels) -> V3<Lanes> {
 
 impl<const TINTED: bool, const TEXTURED: bool> SpanShader<Triangle> for PhongShader<'_, TINTED, TEXTURED> {
     const WEIGHTS: bool = true;
+    const DEFERS: bool = !TINTED && !TEXTURED;
     /// Plain Phong (no tint, no texture) is lit from the walker's queue.
     #[inline(always)]
     fn deferred(&self, t: &Triangle, px: &Pixels) -> Option<(u32, V3<Lanes>, V3<Lanes>)> {

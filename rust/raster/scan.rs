@@ -108,6 +108,9 @@ pub trait SpanShader<T>: Sync {
     /// shaded and quantised once, not every span step.
     const UNIFORM: bool = false;
     fn shade(&self, tri: &T, px: &Pixels) -> (V3<Lanes>, V3<Lanes>);
+    /// Whether `deferred` gives any step to queue (plain Phong): only then
+    /// does the walker keep the queue's books a triangle (`Deferred::begin_triangle`).
+    const DEFERS: bool = false;
     /// Plain Phong: the material, points and unit normals that a step
     /// lights, for the walker to queue and light sixteen at a time
     /// (`Deferred`); None, the default: the step is shaded at once.
@@ -439,7 +442,9 @@ pub fn scan_triangle<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mu
     if first > last {
         return;
     }
-    queue.begin_triangle();
+    if S::DEFERS {
+        queue.begin_triangle();
+    }
     let want_linear = band.linear.is_some();
     let zero = Lanes::splat(0.0);
     let need_b = S::WEIGHTS || (S::LINEAR_WEIGHTS && want_linear) || band.bary.is_some();
