@@ -132,8 +132,8 @@ pub trait SpanShader<T>: Sync {
 /// the lighting costs the same however few: queued from step to step and
 /// triangle to triangle, every lighting call is full. A step whose pixels
 /// all passed (most of a large triangle's) waits whole, as the vectors it
-/// was computed in, two such steps lit together: copied lane by lane into
-/// the scattered queue it would cost more than its lighting saves
+/// was computed in, two such steps lit together: copying such steps lane by
+/// lane into the scattered queue took about 15% of full-screen Phong's time
 /// (docs/profile.md, fifteenth round). Depth, ids, barycentrics and view
 /// depth are written when a pixel is queued, its colour when it is lit, so
 /// where a later triangle covers a queued pixel its colour must still land
