@@ -33,6 +33,9 @@ pub mod transform;
 pub mod transparent;
 pub mod vertex;
 
+#[cfg(test)]
+mod test_rng;
+
 #[cfg(feature = "python")]
 mod python;
 

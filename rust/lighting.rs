@@ -239,13 +239,8 @@ mod tests {
         // They differ only by the lanes' powf (3e-7 relative where bright,
         // lanes.rs), so 2e-5 relative with a floor of 1e-6 (a 400th of a level).
         use crate::lanes::{Lanes, LANES};
-        let mut seed = 0x2545f4914f6cdd1du64;
-        let mut rnd = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
-        };
+        let mut rng = crate::test_rng::XorShift(0x2545f4914f6cdd1d);
+        let mut rnd = move || rng.unit_f32() * 2.0 - 1.0;
         let colours = LightColours { ambient: Vec3::splat(0.1), diffuse: Vec3::new(1.0, 0.8, 0.6), specular: Vec3::ONE };
         let att = Attenuation::new(1.0, 0.2, 0.05).unwrap();
         let lights = Lights {

@@ -97,13 +97,8 @@ mod tests {
     fn self_intersecting_polygons_triangulate_in_bounded_time() {
         // A 6000-vertex scribble: no right answer, but at most EAR_TEST_BUDGET
         // tests (then a fan of the rest), and n - 2 triangles.
-        let mut x = 0x2545f4914f6cdd1du64;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f32 / (1u64 << 53) as f32
-        };
+        let mut rng = crate::test_rng::XorShift(0x2545f4914f6cdd1d);
+        let mut next = || rng.unit_f32();
         let poly: Vec<Vec3> = (0..6000).map(|_| Vec3::new(next(), next(), 0.0)).collect();
         let mut t = Vec::new();
         triangulate(&poly, &mut t);

@@ -1243,13 +1243,8 @@ mod tests {
         // the triangle the id buffer names, bit for bit as it draws alone: a
         // queue lit out of order leaves the far triangle's colour under the near
         // one's id.
-        let mut seed = 0x2545f4914f6cdd1du64;
-        let mut next = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut rng = crate::test_rng::XorShift(0x2545f4914f6cdd1d);
+        let mut next = move || rng.unit_f32();
         let colours = LightColours { ambient: Vec3::ZERO, diffuse: Vec3::ONE, specular: Vec3::ONE };
         // One world unit a pixel: x in [-32, 32], y in [-8, 8].
         let cam = Camera::new(DVec3::new(0.0, 0.0, 10.0), DVec3::ZERO, DVec3::Y, Projection::Orthographic { height: 16.0 }, 0.1, 100.0).unwrap();

@@ -678,16 +678,8 @@ mod tests {
         assert_eq!(count, coverage_counts(&whole, w, h).0, "the fan and a re-triangulation of its rim cover the same pixels");
     }
 
-    /// A deterministic xorshift generator for the tests' jitter.
-    struct Rng(u64);
-    impl Rng {
-        fn next(&mut self) -> f64 {
-            self.0 ^= self.0 << 13;
-            self.0 ^= self.0 >> 7;
-            self.0 ^= self.0 << 17;
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
+    // The tests' jitter.
+    use crate::test_rng::XorShift as Rng;
 
     #[test]
     fn triangulations_of_the_whole_screen_cover_each_pixel_once() {
@@ -711,8 +703,8 @@ mod tests {
                     if jitter && interior {
                         let gx = (xs[i] - xs[i - 1]).min(xs[i + 1] - xs[i]);
                         let gy = (ys[j] - ys[j - 1]).min(ys[j + 1] - ys[j]);
-                        x += (rng.next() - 0.5) * 0.4 * gx;
-                        y += (rng.next() - 0.5) * 0.4 * gy;
+                        x += (rng.unit_f64() - 0.5) * 0.4 * gx;
+                        y += (rng.unit_f64() - 0.5) * 0.4 * gy;
                     }
                     pt[i][j] = (x, y);
                 }
@@ -752,10 +744,10 @@ mod tests {
         let mut rng = Rng(0x5851f42d4c957f2d);
         let (mut xs, mut ys) = (vec![-0.2f64], vec![-0.2f64]);
         while *xs.last().unwrap() < w as f64 + 0.2 {
-            xs.push(xs.last().unwrap() + 0.3 + 0.8 * rng.next());
+            xs.push(xs.last().unwrap() + 0.3 + 0.8 * rng.unit_f64());
         }
         while *ys.last().unwrap() < h as f64 + 0.2 {
-            ys.push(ys.last().unwrap() + 0.3 + 0.8 * rng.next());
+            ys.push(ys.last().unwrap() + 0.3 + 0.8 * rng.unit_f64());
         }
         let mut tris = Vec::new();
         for i in 0..xs.len() - 1 {
@@ -785,7 +777,7 @@ mod tests {
         }
         let mut r = Rng(0x243f6a8885a308d3);
         for _ in 0..10000 {
-            let x = (r.next() - 0.5) * 1e7;
+            let x = (r.unit_f64() - 0.5) * 1e7;
             assert_eq!(floor_to_int(x), x.floor() as i64, "{x}");
         }
     }
