@@ -516,6 +516,7 @@ fn step<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mut Band, queue
     let shaded = match (inputs.uniform, shader.deferred(tri, &px)) {
         (Some(u), _) => Some(u),
         (None, Some(queued)) => {
+            debug_assert!(S::DEFERS, "a shader whose steps are queued says so (`DEFERS`): the queue keeps its books by it");
             queue.push(shader, band, i, passed, queued);
             None
         }
