@@ -4,6 +4,7 @@
 //! `python` feature, is the only file that does.
 
 pub mod adaptive;
+pub mod affinity;
 pub mod camera;
 pub mod clip;
 pub mod environment;

@@ -12,6 +12,7 @@ use crate::clip::{clip_triangle, outside_frustum, ClipPlanes, ClipVertex, MAX_CL
 use crate::environment::Environment;
 use crate::error::{Error, Result};
 use crate::adaptive::{self, ErrorBounds};
+use crate::affinity;
 use crate::frame::{Frame, MeshReport};
 use crate::isa::{on_isa, Isa};
 use crate::light::{reaches, Light, Material};
@@ -168,9 +169,16 @@ pub(crate) fn thread_pool(threads: Option<usize>) -> Result<Arc<rayon::ThreadPoo
     if let Some((_, p)) = pools.iter().find(|(k, _)| *k == n) {
         return Ok(p.clone());
     }
+    // A worker a CPU, where the pool has every CPU the process may run on (affinity.rs).
+    let cpus = affinity::binding(n, &affinity::allowed_cpus(), std::env::var("RASTER_BIND_THREADS").ok().as_deref());
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(n)
         .thread_name(|i| format!("raster-{i}"))
+        .start_handler(move |i| {
+            if let Some(cpus) = &cpus {
+                affinity::bind_current_thread(cpus[i]);
+            }
+        })
         .build()
         .map_err(|e| Error::Invalid(format!("could not start {n} threads: {e}")))?;
     let pool = Arc::new(pool);

@@ -334,10 +334,14 @@ class Scene:
         bit_depth: Literal[8, 16] = 8,
         alpha: bool = False,
         refraction: Literal["none", "single", "double"] = "double",
+        samples: int = 1,
     ) -> Frame:
         """``refraction``: how transparent meshes bend rays: at entry and exit (the default),
         at the entry surface only, or not at all (docs/refraction.md). ``depth`` and ``ids``
-        report the opaque surfaces; transparent ones are drawn over ``rgb`` and ``linear``."""
+        report the opaque surfaces; transparent ones are drawn over ``rgb`` and ``linear``.
+        ``samples``: sub-samples per pixel (1, 4, 9 or 16), averaged. ``threads``: the
+        render pool's size, by default every CPU the process may run on; a pool of every
+        CPU binds each worker to one (``RASTER_BIND_THREADS=0`` leaves them free)."""
 
 class Frame:
     """A rendered image; ``np.asarray(frame)`` is ``frame.rgb``."""
