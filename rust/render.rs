@@ -263,16 +263,28 @@ impl ChunkWork {
         ctx.light_all(flat.len(), tinted, |k| Some(flat[k].1), |k, c| shade::flat_inputs(&mut tris[flat[k].0 as usize], c));
     }
 
-    /// Add a triangle to the bins of the region's bands it touches.
-    #[inline]
-    fn push(&mut self, t: Triangle) {
+    /// Bin the next triangle, whose coverage is `coverage`, to the region's
+    /// bands it touches, and make room for it: the caller builds it in
+    /// place (`add`). `Vec::push` of a built triangle copied its 400 bytes
+    /// from the stack, after the check for room (docs/profile.md, sixteenth round).
+    #[inline(always)]
+    fn next_slot(&mut self, coverage: &Coverage) -> &mut std::mem::MaybeUninit<Triangle> {
         let i = self.tris.len() as u32;
-        if let Some(bins) = self.bins_of(&t.setup.coverage) {
+        if let Some(bins) = self.bins_of(coverage) {
             for bin in &mut self.bins[bins] {
                 bin.push(i);
             }
         }
-        self.tris.push(t);
+        self.tris.reserve(1);
+        &mut self.tris.spare_capacity_mut()[0]
+    }
+
+    /// Count in the triangle written to `next_slot`'s slot.
+    ///
+    /// Safety: the caller has written the slot that `next_slot` last returned.
+    #[inline(always)]
+    unsafe fn add(&mut self) {
+        self.tris.set_len(self.tris.len() + 1);
     }
 }
 
@@ -495,7 +507,9 @@ impl Assembly<'_> {
             if mode == ShadingMode::Flat && !textured {
                 out.flat.push((out.tris.len() as u32, shade::flat_point(self.ctx, &corners, p.front)));
             }
-            out.push(Triangle { setup: p.finish(&attrs), a, b, face_normal, material: corners.material, mode, transparent, tinted, textured, id });
+            out.next_slot(&p.coverage).write(Triangle { setup: p.finish(&attrs), a, b, face_normal, material: corners.material, mode, transparent, tinted, textured, id });
+            // SAFETY: the slot `next_slot` returned was just written.
+            unsafe { out.add() };
         }
     }
 }

@@ -294,10 +294,11 @@ impl Deferred {
     }
 }
 
-/// Write a lit whole step's colours at pixel `i`: its 8-bit levels as one copy.
+/// Write a lit whole step's colours at pixel `i` (its pixels all in the
+/// band): its 8-bit levels as one copy.
 #[inline(always)]
 fn write_whole(band: &mut Band, i: usize, linear: V3<Lanes>, clamped: V3<Lanes>) {
-    write_rgb(band.rgb, i, Mask::ALL_BITS, &rgb_levels(clamped));
+    band.rgb[3 * i..3 * (i + LANES)].copy_from_slice(&rgb_levels(clamped));
     if band.linear.is_some() || band.colour.is_some() {
         (0..LANES).for_each(|k| write_float_colours(band, i + k, k, &linear, &clamped));
     }
@@ -364,17 +365,33 @@ fn quantise_lanes(c: Lanes) -> [u32; LANES] {
 #[inline(always)]
 pub fn rgb_levels(c: V3<Lanes>) -> [u8; 3 * LANES] {
     let [r, g, b] = [quantise_lanes(c.x), quantise_lanes(c.y), quantise_lanes(c.z)];
-    let packed: [[u8; 4]; LANES] = std::array::from_fn(|k| (r[k] | g[k] << 8 | b[k] << 16).to_le_bytes());
-    std::array::from_fn(|j| packed[j / 3][j % 3])
+    low_bytes(std::array::from_fn(|k| r[k] | g[k] << 8 | b[k] << 16))
 }
 
-/// Write the pixels `i + k` set in `passed` of a step's `rgb_levels`: a
-/// full step as one copy, the others pixel by pixel.
+/// Each lane's three low bytes, lane `k` at bytes `3k..3k + 3`.
 #[inline(always)]
-fn write_rgb(rgb: &mut [u8], i: usize, passed: u32, levels: &[u8; 3 * LANES]) {
+fn low_bytes(lanes: [u32; LANES]) -> [u8; 3 * LANES] {
+    let bytes: [[u8; 4]; LANES] = std::array::from_fn(|k| lanes[k].to_le_bytes());
+    std::array::from_fn(|j| bytes[j / 3][j % 3])
+}
+
+/// Write the pixels `i + k` set in `pass` of a step's `rgb_levels`. Where
+/// the buffer holds the whole step: a full step as one copy, the others as
+/// one blend of the levels over the step's bytes (the pixels not set keep
+/// theirs; past the row's end they are the next row's), not a copy a pixel,
+/// whose loop's count changes from step to step.
+#[inline(always)]
+fn write_rgb(rgb: &mut [u8], i: usize, pass: Mask, levels: &[u8; 3 * LANES]) {
+    let passed = pass.bits();
     match rgb.get_mut(3 * i..3 * (i + LANES)) {
         Some(out) if passed == Mask::ALL_BITS => out.copy_from_slice(levels),
-        _ => set_lanes(passed).for_each(|k| rgb[3 * (i + k)..3 * (i + k) + 3].copy_from_slice(&levels[3 * k..3 * k + 3])),
+        Some(out) => {
+            let set = low_bytes(pass.to_array());
+            for ((o, &l), &m) in out.iter_mut().zip(levels).zip(&set) {
+                *o = (l & m) | (*o & !m);
+            }
+        }
+        None => set_lanes(passed).for_each(|k| rgb[3 * (i + k)..3 * (i + k) + 3].copy_from_slice(&levels[3 * k..3 * k + 3])),
     }
 }
 
@@ -523,7 +540,7 @@ fn step<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mut Band, queue
         (None, None) => Some(shade_step(tri, shader, &px, inputs.want_linear)),
     };
     if let Some((_, levels, _)) = shaded {
-        write_rgb(band.rgb, i, passed, &levels);
+        write_rgb(band.rgb, i, pass, &levels);
     }
     if !inputs.extras {
         return;
