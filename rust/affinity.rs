@@ -7,8 +7,8 @@
 //! render, while the other CPU idles. The two workers then share one CPU
 //! for much of the frame, yielding to each other. On the CI-type 2-core
 //! EPYC, with 20 ms of sleep before each frame, the 20,224-triangle sphere in
-//! flat at 1080p took 7.28 ms free and 4.87 ms bound (3.54 back to back),
-//! with 56 context switches a frame against 12 (docs/gaps.md,
+//! flat at 1080p took 7.17 ms free and 5.85 ms bound (3.59 back to back),
+//! with 62 context switches a frame against 12 (docs/gaps.md,
 //! docs/profile.md sixteenth round). Bound, the workers cannot be stacked.
 //!
 //! A pool smaller than the set is left free: bound to the set's first CPUs,
