@@ -340,8 +340,9 @@ class Scene:
         at the entry surface only, or not at all (docs/refraction.md). ``depth`` and ``ids``
         report the opaque surfaces; transparent ones are drawn over ``rgb`` and ``linear``.
         ``samples``: sub-samples per pixel (1, 4, 9 or 16), averaged. ``threads``: the
-        render pool's size, by default every CPU the process may run on; a pool of every
-        CPU binds each worker to one (``RASTER_BIND_THREADS=0`` leaves them free)."""
+        render pool's size, by default the CPUs the process may use (fewer under a CPU
+        quota); a pool with a thread for every CPU the process may run on binds each
+        worker to one (``RASTER_BIND_THREADS=0`` leaves them free)."""
 
 class Frame:
     """A rendered image; ``np.asarray(frame)`` is ``frame.rgb``."""
