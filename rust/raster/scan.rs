@@ -150,16 +150,21 @@ pub struct Deferred {
     // Arrays, not `Lanes`: written one lane at a time. Two sets of lanes, lit together (lanes.rs `Pair`).
     p: [[[f32; LANES]; 3]; 2],
     n: [[[f32; LANES]; 3]; 2],
-    /// Whole steps waiting (at most one: two are lit at once), with their
-    /// material, first pixel, points and normals.
-    whole: usize,
-    whole_material: u32,
-    whole_at: usize,
-    whole_p: V3<Lanes>,
-    whole_n: V3<Lanes>,
+    /// The whole step waiting, if any (at most one: two are lit at once).
+    whole: Option<WholeStep>,
     /// Whether the scattered queue, and the whole step, hold an earlier
     /// triangle's pixels (which the one being drawn may cover).
     older: [bool; 2],
+}
+
+/// A step whose pixels all passed, waiting to be lit: its material, first
+/// pixel, points and normals.
+#[derive(Clone, Copy)]
+struct WholeStep {
+    material: u32,
+    at: usize,
+    p: V3<Lanes>,
+    n: V3<Lanes>,
 }
 
 /// How many pixels the queue lights at once: two sets of lanes, whose
@@ -174,26 +179,13 @@ impl Default for Deferred {
 
 impl Deferred {
     pub fn new() -> Deferred {
-        let zero = V3::splat(Vec3::ZERO);
-        Deferred {
-            len: 0,
-            material: 0,
-            index: [0; QUEUED],
-            p: [[[0.0; LANES]; 3]; 2],
-            n: [[[0.0; LANES]; 3]; 2],
-            whole: 0,
-            whole_material: 0,
-            whole_at: 0,
-            whole_p: zero,
-            whole_n: zero,
-            older: [false; 2],
-        }
+        Deferred { len: 0, material: 0, index: [0; QUEUED], p: [[[0.0; LANES]; 3]; 2], n: [[[0.0; LANES]; 3]; 2], whole: None, older: [false; 2] }
     }
 
     /// A triangle starts drawing: what waits now is an earlier triangle's.
     #[inline(always)]
     pub fn begin_triangle(&mut self) {
-        self.older = [self.len > 0, self.whole > 0];
+        self.older = [self.len > 0, self.whole.is_some()];
     }
 
     /// Light everything queued with `shader` (the one that deferred it) and write its colour.
@@ -224,11 +216,10 @@ impl Deferred {
     /// Light the whole step waiting, if any, alone.
     #[inline(always)]
     fn flush_whole<T, S: SpanShader<T>>(&mut self, shader: &S, band: &mut Band) {
-        if self.whole > 0 {
-            let (linear, clamped) = shader.light_queued(self.whole_material, self.whole_p, self.whole_n);
-            write_whole(band, self.whole_at, linear, clamped);
+        if let Some(w) = self.whole.take() {
+            let (linear, clamped) = shader.light_queued(w.material, w.p, w.n);
+            write_whole(band, w.at, linear, clamped);
         }
-        self.whole = 0;
         self.older[1] = false;
     }
 
@@ -278,18 +269,17 @@ impl Deferred {
         if self.older[0] {
             self.flush_scattered(shader, band);
         }
-        if self.whole > 0 && self.whole_material != material {
+        if self.whole.is_some_and(|w| w.material != material) {
             self.flush_whole(shader, band);
         }
-        if self.whole == 0 {
-            (self.whole, self.whole_material, self.whole_at, self.whole_p, self.whole_n) = (1, material, i, p, n);
+        let Some(w) = self.whole.take() else {
+            self.whole = Some(WholeStep { material, at: i, p, n });
             return;
-        }
-        let (linear, clamped) = shader.light_queued(material, V3::pair(self.whole_p, p), V3::pair(self.whole_n, n));
+        };
+        let (linear, clamped) = shader.light_queued(material, V3::pair(w.p, p), V3::pair(w.n, n));
         let ([l0, l1], [c0, c1]) = (linear.halves(), clamped.halves());
-        write_whole(band, self.whole_at, l0, c0);
+        write_whole(band, w.at, l0, c0);
         write_whole(band, i, l1, c1);
-        self.whole = 0;
         self.older[1] = false;
     }
 }
