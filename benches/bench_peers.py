@@ -108,7 +108,11 @@ def measure(threads: int, warmup: int, runs: int, peers: bool) -> Dict[str, Any]
                 glscene.release()
             if (w, h) == (1920, 1080) and shading == "phong":
                 cell["setup_ms"] = median_ms(lambda: scene.render(camera, w, h, shading=shading, threads=threads, dry_run=True), warmup, runs)
-                cell["covered"] = float(np.isfinite(scene.render(camera, w, h, shading=shading, threads=threads, depth=True).depth).mean())
+                frame = scene.render(camera, w, h, shading=shading, threads=threads, depth=True)
+                cell["covered"] = float(np.isfinite(frame.depth).mean())
+                # The dry run sets up every triangle; a frame drops those the coarse depth hides.
+                report = frame.report[0]
+                cell["drawn"], cell["occluded"] = report["flat"] + report["gouraud"] + report["phong"], report["occluded"]
             row["cells"].append(cell)
         out["rows"].append(row)
     floors: Dict[str, Any] = {}
@@ -234,6 +238,11 @@ def report(args: argparse.Namespace, data: Dict[str, Any], isa: Dict[str, Dict[s
             f"- Bunny 1080p Phong: {c['raster_ms']:.2f} ms against clear {f['clear_1920x1080_ms']:.2f} + shading floor for its {100 * c['covered']:.1f}% covered "
             f"{c['covered'] * f['shading_1920x1080_ms']:.2f} + setup (`dry_run`) {c['setup_ms']:.2f} = {bound:.2f} ms: **{c['raster_ms'] / bound:.2f}x** (goal: at most 2x)."
         )
+        if "occluded" in c:
+            lines.append(
+                f"  The dry run sets up all {c['drawn']:,} triangles that reach the screen; the frame's coarse depth "
+                f"dropped {c['occluded']:,} of them as hidden before set-up, so its own setup is smaller than the bound's."
+            )
     lines += [
         "",
         "## The instruction set of setup and the span loop (1920x1080, ms; each column a fresh process)",

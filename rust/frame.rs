@@ -77,6 +77,9 @@ pub struct MeshReport {
     pub triangles: usize,
     /// Triangles set up (visible, not culled), by the mode drawn: flat, Gouraud, Phong.
     pub drawn: [u64; 3],
+    /// Of those, the ones found hidden behind what was already drawn, and
+    /// so not set up further or walked (`raster::coarse`).
+    pub occluded: u64,
     /// Indices into the scene's lights of those that can reach the mesh.
     pub lights_kept: Vec<usize>,
     /// Those that cannot, with the reason.

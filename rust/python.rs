@@ -1112,6 +1112,7 @@ fn report_dict(py: Python<'_>, r: &crate::frame::MeshReport) -> PyResult<PyObjec
     for (mode, n) in ShadingMode::CONCRETE.iter().zip(r.drawn) {
         d.set_item(mode.name(), n)?;
     }
+    d.set_item("occluded", r.occluded)?;
     d.set_item("lights_kept", r.lights_kept.clone())?;
     d.set_item("lights_culled", r.lights_culled.clone())?;
     d.set_item("hidden_back_faces_culled", r.hidden_back_faces_culled)?;

@@ -20,6 +20,7 @@ use crate::lighting::{Lights, SpecularModel, Viewer};
 use crate::mesh::Mesh;
 use crate::outputs;
 use crate::normals::face_normal;
+use crate::raster::coarse::CoarseDepth;
 use crate::raster::scan::{background_rgb, scan_triangle, Band, Deferred, SpanShader};
 use crate::raster::setup::{prepare, rows_between, rows_covered, to_window, y_extent, Coverage, Prepared, WindowVertex, ATTRIBUTES};
 use crate::refraction::Glass;
@@ -226,6 +227,11 @@ struct ChunkWork {
     /// Untextured flat triangles (by index in `tris`) and where to light
     /// them: lit together once the chunk is set up, eight at a time.
     flat: Vec<(u32, LitPoint)>,
+    /// The region's coarse depth, that setup drops hidden triangles by
+    /// (kept across chunks and meshes), and how many of those counted in
+    /// `drawn` it dropped.
+    coarse: CoarseDepth,
+    occluded: u64,
 }
 
 impl ChunkWork {
@@ -236,8 +242,9 @@ impl ChunkWork {
         self.flat.clear();
     }
 
-    fn new(band0: usize, bands: usize) -> ChunkWork {
-        ChunkWork { tris: Vec::with_capacity(CHUNK), band0, bins: vec![Vec::new(); bands], drawn: [0; 3], bounds: Vec::new(), flat: Vec::new() }
+    fn new(band0: usize, bands: usize, width: usize) -> ChunkWork {
+        let coarse = CoarseDepth::new(bands, width);
+        ChunkWork { tris: Vec::with_capacity(CHUNK), band0, bins: vec![Vec::new(); bands], drawn: [0; 3], bounds: Vec::new(), flat: Vec::new(), coarse, occluded: 0 }
     }
 
     /// The region's bands that `coverage`'s rows fall in, as indices into
@@ -263,16 +270,42 @@ impl ChunkWork {
         ctx.light_all(flat.len(), tinted, |k| Some(flat[k].1), |k, c| shade::flat_inputs(&mut tris[flat[k].0 as usize], c));
     }
 
-    /// Bin the next triangle, whose coverage is `coverage`, to the region's
-    /// bands it touches, and make room for it: the caller builds it in
-    /// place (`add`). `Vec::push` of a built triangle copied its 400 bytes
-    /// from the stack, after the check for room (docs/profile.md, sixteenth round).
+    /// Whether what the region's bands already hold hides all of `piece`
+    /// (`CoarseDepth::hides`), so that it need not be set up; counted as
+    /// drawn in `mode` (its pixels would all fail the depth test) and as
+    /// occluded, by the region that counts it (`owns`).
     #[inline(always)]
-    fn next_slot(&mut self, coverage: &Coverage) -> &mut std::mem::MaybeUninit<Triangle> {
+    fn hidden(&mut self, piece: &Prepared, mode: ShadingMode) -> bool {
+        let Some(bands) = self.bins_of(&piece.coverage) else { return false };
+        let (first, last) = piece.columns();
+        // Most triangles that are seen fail the first, cheap look at their
+        // nearest vertex; only the exact bound may drop one.
+        let coarse = &self.coarse;
+        if !coarse.hides(bands.clone(), first, last, piece.nearest_vertex_depth()) || !coarse.hides(bands, first, last, piece.nearest_depth()) {
+            return false;
+        }
+        if self.owns(&piece.coverage) {
+            self.drawn[mode as usize] += 1;
+            self.occluded += 1;
+        }
+        true
+    }
+
+    /// Bin the next triangle, the set-up `piece`, to the region's bands it
+    /// touches (with `coarse`, marking its columns there for the coarse
+    /// depth's update), and make room for it: the caller builds it in place (`add`).
+    /// `Vec::push` of a built triangle copied its 400 bytes from the stack,
+    /// after the check for room (docs/profile.md, sixteenth round).
+    #[inline(always)]
+    fn next_slot(&mut self, piece: &Prepared, coarse: bool) -> &mut std::mem::MaybeUninit<Triangle> {
         let i = self.tris.len() as u32;
-        if let Some(bins) = self.bins_of(coverage) {
-            for bin in &mut self.bins[bins] {
-                bin.push(i);
+        if let Some(bins) = self.bins_of(&piece.coverage) {
+            let (first, last) = piece.columns();
+            for b in bins {
+                self.bins[b].push(i);
+                if coarse {
+                    self.coarse.touch(b, first, last);
+                }
             }
         }
         self.tris.reserve(1);
@@ -304,6 +337,18 @@ struct Assembly<'a> {
     first_id: u32,
     /// Back faces are culled: asked for, or none can be seen (`hidden_back_faces`).
     cull: bool,
+    /// Triangles that the coarse depth hides are dropped (`ChunkWork::hidden`),
+    /// and the tiles they write kept up to date: where back faces are drawn
+    /// (half an open mesh's triangles, most of them behind front faces).
+    /// A mesh whose back faces are culled has few hidden triangles, too
+    /// few to pay for the tests and the updates (the Armadillo, whose front
+    /// faces hide 642 of 126,992 at 1080p, took 13% more instructions a
+    /// frame with them). Not where auto's choice or the error bounds are
+    /// wanted of every triangle, nor for transparent materials (whose
+    /// passes read no depth buffer of their own). Tiles a mesh without it
+    /// writes keep their older, farther bound: a mesh after it is tested
+    /// against that, which drops less but never wrongly.
+    occlusion: bool,
 }
 
 /// Index into the item's material table of triangle `f`'s material.
@@ -328,7 +373,9 @@ impl Assembly<'_> {
         // Inside every clip plane (the common case): nothing to clip, and prepare culls what is off screen.
         if let (Some(a), Some(b), Some(c)) = (window[idx[0]], window[idx[1]], window[idx[2]]) {
             if let Some(p) = prepare([a, b, c], None, w, h, cull) {
-                self.emit(f, &idx, std::slice::from_ref(&p), out);
+                if !(self.occlusion && out.hidden(&p, self.mode)) {
+                    self.emit(f, &idx, std::slice::from_ref(&p), out);
+                }
             }
             return;
         }
@@ -507,7 +554,7 @@ impl Assembly<'_> {
             if mode == ShadingMode::Flat && !textured {
                 out.flat.push((out.tris.len() as u32, shade::flat_point(self.ctx, &corners, p.front)));
             }
-            out.next_slot(&p.coverage).write(Triangle { setup: p.finish(&attrs), a, b, face_normal, material: corners.material, mode, transparent, tinted, textured, id });
+            out.next_slot(p, self.occlusion).write(Triangle { setup: p.finish(&attrs), a, b, face_normal, material: corners.material, mode, transparent, tinted, textured, id });
             // SAFETY: the slot `next_slot` returned was just written.
             unsafe { out.add() };
         }
@@ -836,6 +883,10 @@ fn draw_region<'f>(asm: &Assembly, region: &mut Region, bins: impl Iterator<Item
                 walk_transparent(k, back, front, chunk, first_glass, pass.cancel);
             }
         }
+        if asm.occlusion && !pass.dry_run {
+            // The tiles the chunk wrote, now that the walks are done with it.
+            region.work.coarse.update(region.bands);
+        }
     }
 }
 
@@ -924,6 +975,9 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         let proj = camera.projection_matrix(width as f64 / height as f64);
         let planes = ClipPlanes::new(settings.width, settings.height);
         let isa = settings.isa.unwrap_or_else(Isa::detect);
+        // Every triangle's mode and bounds are wanted of auto's choice and of
+        // the error bounds: there no triangle is dropped unseen.
+        let coarse = settings.shading != ShadingMode::Auto && !settings.error_bounds;
         // One region for one thread (nothing to balance, nothing set up
         // twice); otherwise `REGIONS_PER_THREAD` for each.
         let threads = rayon::current_num_threads();
@@ -932,7 +986,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         let mut regions: Vec<Region> = bands
             .chunks_mut(per_region)
             .enumerate()
-            .map(|(r, run)| Region { work: ChunkWork::new(r * per_region, run.len()), cleared: vec![false; run.len()], bands: run, glass: glass_runs.as_mut().and_then(|it| it.next()) })
+            .map(|(r, run)| Region { work: ChunkWork::new(r * per_region, run.len(), width), cleared: vec![false; run.len()], bands: run, glass: glass_runs.as_mut().and_then(|it| it.next()) })
             .collect();
         // Per binning job, per region, the job's triangles that may cover the region's rows.
         let mut bins: Vec<Vec<Vec<u32>>> = Vec::new();
@@ -966,7 +1020,8 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             }
             mesh_report.hidden_back_faces_culled = !settings.cull_back_faces && hidden_back_faces(mesh, &posed, materials, camera);
             let cull = settings.cull_back_faces || mesh_report.hidden_back_faces_culled;
-            let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: settings.shading, planes, settings, overridden, first_id, cull };
+            let glass = materials.iter().any(|m| m.glass.is_some());
+            let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: settings.shading, planes, settings, overridden, first_id, cull, occlusion: coarse && !glass && !cull };
             let n = mesh.indices.len();
             // Bin the triangles to the regions their rows fall in; a single
             // region takes every triangle, unbinned (`prepare` culls).
@@ -992,7 +1047,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                 }
             });
             let jobs = &bins[..];
-            let pass = Pass { ctx: &ctx, background: scene.background, dry_run: settings.dry_run, glass: materials.iter().any(|m| m.glass.is_some()).then_some(first_glass), isa, cancel };
+            let pass = Pass { ctx: &ctx, background: scene.background, dry_run: settings.dry_run, glass: glass.then_some(first_glass), isa, cancel };
             regions.par_iter_mut().enumerate().for_each(|(r, region)| draw_region(&asm, region, jobs.iter().map(|job| &job[r][..]), &pass));
             if cancel.load(Ordering::Relaxed) {
                 return Err(Error::Cancelled);
@@ -1007,7 +1062,8 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                         all[2 * *id as usize + 1] = b.gouraud;
                     }
                 }
-                (work.drawn, work.bounds) = ([0; 3], Vec::new());
+                mesh_report.occluded += work.occluded;
+                (work.drawn, work.bounds, work.occluded) = ([0; 3], Vec::new(), 0);
             }
             vertex::recycle(verts);
             let mirror = posed.mirror;
@@ -1351,8 +1407,8 @@ mod tests {
         let materials = [Material::default()];
         let ctx = ShadeContext { materials: &materials, lights: &lights, model: SpecularModel::Blinn, viewer: Viewer::Infinite(Vec3::Z), two_sided: false };
         let posed = pose(mesh, &Transform::IDENTITY).unwrap();
-        let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: ShadingMode::Flat, planes, settings: &settings, overridden: true, first_id: 0, cull };
-        let mut work = ChunkWork::new(0, (h as usize).div_ceil(BAND_ROWS));
+        let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: ShadingMode::Flat, planes, settings: &settings, overridden: true, first_id: 0, cull, occlusion: false };
+        let mut work = ChunkWork::new(0, (h as usize).div_ceil(BAND_ROWS), w as usize);
         for f in 0..mesh.indices.len() {
             asm.triangle(f, &mut work);
         }
@@ -1388,6 +1444,78 @@ mod tests {
             assert!(covered > 500, "case {k}: only {covered} pixels covered");
             for i in 0..all.len() {
                 assert_eq!(all[i], 2 * front[i], "case {k}: pixel ({}, {}) covered {} times by all faces, {} by front faces", i as u32 % w, i as u32 / w, all[i], front[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn triangles_the_coarse_depth_drops_would_have_drawn_nothing() {
+        // A wall of small triangles drawn first; then, shuffled, a soup of
+        // triangles in front of it, behind it and through it, and copies of
+        // the wall's triangles moved nearer or farther by 1 to 64 float32
+        // ulps of their NDC depth (about 2e-6 in world z each): where the
+        // walker's rounding, and `nearest_depth`'s bound on it, decide.
+        // With the coarse depth (error bounds off) and without it (on), the
+        // image, ids, depth and counts must be the same, bit for bit
+        // (tolerance 0), and many triangles must have been dropped.
+        let mut rng = crate::test_rng::XorShift(0x2545f4914f6cdd1d);
+        let (mut p, mut t) = (Vec::new(), Vec::new());
+        let tri = |p: &mut Vec<Vec3>, t: &mut Vec<[u32; 3]>, v: [Vec3; 3]| {
+            let n = p.len() as u32;
+            p.extend(v);
+            t.push([n, n + 1, n + 2]);
+        };
+        let cells = 24;
+        let corner = |i: usize, j: usize| Vec3::new(-1.4 + 1.8 * i as f32 / cells as f32, -1.0 + 2.0 * j as f32 / cells as f32, 0.3);
+        let mut wall = Vec::new();
+        for i in 0..cells {
+            for j in 0..cells {
+                let (a, b, c, d) = (corner(i, j), corner(i + 1, j), corner(i + 1, j + 1), corner(i, j + 1));
+                wall.extend([[a, b, c], [a, c, d]]);
+            }
+        }
+        wall.iter().for_each(|&w| tri(&mut p, &mut t, w));
+        let mut rest = Vec::new();
+        // Enough that each region of three threads' sets up several chunks (the coarse depth is updated between them).
+        for _ in 0..12000 {
+            let c = Vec3::new(2.6 * rng.unit_f32() - 1.3, 2.2 * rng.unit_f32() - 1.1, 1.5 * rng.unit_f32() - 0.9);
+            let mut offset = || Vec3::new(rng.unit_f32() - 0.5, rng.unit_f32() - 0.5, 0.2 * (rng.unit_f32() - 0.5)) * 0.3;
+            rest.push(([c + offset(), c + offset(), c + offset()], false));
+        }
+        for w in &wall {
+            let ulps = (rng.next_u64() % 64 + 1) as f32 * if rng.next_u64() % 2 == 0 { 1.0 } else { -1.0 };
+            // Nearer (towards the eye at z = 3) where `ulps` is positive.
+            rest.push((w.map(|v| v + Vec3::Z * (2e-6 * ulps)), ulps > 0.0));
+        }
+        for k in (1..rest.len()).rev() {
+            rest.swap(k, (rng.next_u64() % (k as u64 + 1)) as usize);
+        }
+        rest.iter().for_each(|&(r, _)| tri(&mut p, &mut t, r));
+        let nearer: Vec<bool> = std::iter::repeat_n(false, wall.len()).chain(rest.iter().map(|r| r.1)).collect();
+        let mut scene = scene_of(Mesh::new(p, t, None, None).unwrap());
+        scene.items[0].material = None;
+        let colours = LightColours { ambient: Vec3::splat(0.1), diffuse: Vec3::ONE, specular: Vec3::ONE };
+        scene.lights.push(Light::point(Vec3::new(1.0, 2.0, 4.0), crate::light::Attenuation::NONE, None, colours).unwrap());
+        let cam = camera(DVec3::new(0.2, 0.1, 3.0), DVec3::ZERO, 50.0, 0.1);
+        let bits = |v: &Option<Vec<f32>>| v.as_ref().unwrap().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for shading in [ShadingMode::Flat, ShadingMode::Gouraud, ShadingMode::Phong] {
+            for threads in [1, 2, 3] {
+                let frame = |error_bounds| {
+                    let s = RenderSettings { width: 211, height: 157, shading, linear: true, depth: true, ids: true, error_bounds, threads: Some(threads), ..Default::default() };
+                    render(&scene, &cam, &s, &AtomicBool::new(false)).unwrap()
+                };
+                let (dropping, all) = (frame(false), frame(true));
+                let what = format!("{shading:?}, {threads} threads");
+                assert!(dropping.report[0].occluded > 1000 && all.report[0].occluded == 0, "{what}: {} dropped", dropping.report[0].occluded);
+                assert_eq!(dropping.report[0].drawn, all.report[0].drawn, "{what}");
+                assert_eq!(dropping.rgb, all.rgb, "{what}");
+                assert_eq!(dropping.ids, all.ids, "{what}");
+                assert_eq!(bits(&dropping.linear), bits(&all.linear), "{what}");
+                assert_eq!(bits(&dropping.depth), bits(&all.depth), "{what}");
+                // The copies a few ulps nearer win pixels (451 here, 5,866, 5,053 and
+                // 4,079 triangles dropped at one, two and three threads): the test is at the edge.
+                let won = dropping.ids.as_ref().unwrap().iter().filter(|&&i| i >= 0 && nearer[i as usize]).count();
+                assert!(won > 200, "{what}: the nearer copies drew {won} pixels");
             }
         }
     }

@@ -778,6 +778,27 @@ def test_nearer_surface_wins():
     assert f.depth[20, 20] == pytest.approx(2.5, abs=1e-5)  # float32 interpolation, as in test_depth_is_the_view_space_distance
 
 
+def test_triangles_hidden_behind_what_is_drawn_are_dropped_with_the_same_image():
+    """The coarse depth (rust/raster/coarse.rs): the blue quad lies wholly
+    behind the red one drawn first, which fills the frame, so both its
+    triangles are dropped before set-up, counted as drawn and as occluded.
+    ``error_bounds=True`` turns the dropping off (every triangle's bounds are
+    wanted); the image and depth must be the same bit for bit (tolerance 0)."""
+    scene = Scene()
+    scene.add(quad(-1.0, half=2.0), Material(kd=(1, 0, 0), ks=0))
+    scene.add(quad(0.5, half=0.5), Material(kd=(0, 1, 0), ks=0))
+    scene.add(quad(-2.0, half=0.5), Material(kd=(0, 0, 1), ks=0))
+    camera = Camera((0.0, 0.0, 3.0))
+    dropping = scene.render(camera, 40, 40, depth=True, shading="flat")
+    kept = scene.render(camera, 40, 40, depth=True, shading="flat", error_bounds=True)
+    assert [r["occluded"] for r in dropping.report] == [0, 0, 2]
+    assert [r["occluded"] for r in kept.report] == [0, 0, 0]
+    assert [r["flat"] for r in dropping.report] == [r["flat"] for r in kept.report] == [2, 2, 2]
+    np.testing.assert_array_equal(dropping.rgb, kept.rgb)
+    np.testing.assert_array_equal(dropping.depth, kept.depth)
+    assert not np.any(np.all(dropping.rgb == [0, 0, 255], axis=-1))  # and no blue: it is hidden
+
+
 def test_linear_is_unclamped():
     scene = Scene(lights=[DirectionalLight((0, 0, -1), diffuse=4.0)], ambient=0.0)
     scene.add(quad(0.0, half=10.0), Material(kd=0.5, ks=0.0))

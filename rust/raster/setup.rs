@@ -139,6 +139,10 @@ const NARROW_ROWS: i64 = 64;
 /// 148,505), and the rest of setup costs many times these few tests.
 const TINY_CENTRES: i64 = 4;
 
+/// `Prepared::nearest_depth`'s bound on the walker's rounding, relative to
+/// the magnitudes it sums: 2^-20, sixteen times one f32 rounding's 2^-24.
+const DEPTH_SLACK: f64 = 1.0 / (1u64 << 20) as f64;
+
 impl Coverage {
     /// The pixels `[x0, x1)` of row `y` whose centres are covered (possibly
     /// empty), computed directly: the oracle the span walker is tested against.
@@ -515,6 +519,57 @@ impl Prepared {
         self.area as f64 / (2 * SUBPIXEL * SUBPIXEL) as f64
     }
 
+    /// The triangle's first and last columns of pixel centres on screen.
+    pub fn columns(&self) -> (usize, usize) {
+        (self.first_col as usize, self.last_col as usize)
+    }
+
+    /// The screen-space barycentrics' gradients, per pixel in x and y:
+    /// `lambda_k = E_k / area` is 1 at vertex k (edge k is opposite it) and
+    /// changes by `256 (a, b) / area` a pixel.
+    #[inline(always)]
+    fn gradients(&self) -> [(f64, f64); 3] {
+        let scale = SUBPIXEL as f64 / self.area as f64;
+        self.coverage.edges.map(|e| (e.a as f64 * scale, e.b as f64 * scale))
+    }
+
+    /// The depth of the triangle's nearest vertex: a cheap first look for
+    /// `coarse`'s test. Not a bound on what the walker computes (that is
+    /// `nearest_depth`), but a triangle nearer than some tile here is not
+    /// hidden by the exact test either, but for a vertex off screen.
+    #[inline(always)]
+    pub fn nearest_vertex_depth(&self) -> f32 {
+        self.v[0].z.min(self.v[1].z).min(self.v[2].z) as f32
+    }
+
+    /// A depth no farther than any the span walker computes at a pixel
+    /// centre the triangle covers (for `coarse`'s test, before the planes
+    /// are made). NDC depth is affine in window position, so over the box
+    /// of covered centres it is least at a corner. The walker evaluates
+    /// `finish`'s z plane in f32 (`Plane::at_lanes`): coefficients rounded
+    /// to f32, offsets from an origin rounded to f32, three roundings
+    /// more; each errs by at most 2^-24 of a term no larger than `terms`,
+    /// so 2^-20 of it bounds their sum with room.
+    #[inline(always)]
+    pub fn nearest_depth(&self) -> f32 {
+        let (v, cov, s) = (&self.v, &self.coverage, SUBPIXEL as f64);
+        let g = self.gradients();
+        let dx = v[0].z * g[0].0 + v[1].z * g[1].0 + v[2].z * g[2].0;
+        let dy = v[0].z * g[0].1 + v[1].z * g[1].1 + v[2].z * g[2].1;
+        // The box's corners from vertex 0, in pixels.
+        let (x0, y0) = (v[0].x as f64 / s, v[0].y as f64 / s);
+        let (c0, c1) = (self.first_col as f64 + 0.5 - x0, self.last_col as f64 + 0.5 - x0);
+        let (r0, r1) = (cov.first_row as f64 + 0.5 - y0, cov.last_row as f64 + 0.5 - y0);
+        let least = v[0].z + (dx * c0).min(dx * c1) + (dy * r0).min(dy * r1);
+        // The magnitudes summed: the depth at the origin (vertex 0's moved
+        // within the box), the offsets across the box, and the origin's
+        // position on screen (whose f32 rounding moves every offset).
+        let reach_x = c0.abs() + c1.abs() + self.last_col as f64 + 1.0;
+        let reach_y = r0.abs() + r1.abs() + cov.last_row as f64 + 1.0;
+        let terms = v[0].z.abs() + 4.0 * (dx.abs() * reach_x + dy.abs() * reach_y);
+        (least - terms * DEPTH_SLACK) as f32
+    }
+
     /// The interpolation planes, given the original vertices' attributes
     /// (zero, or anything, where no pixel reads them: each plane costs the
     /// same). Inlined into setup, so that it is compiled for setup's
@@ -522,12 +577,8 @@ impl Prepared {
     #[inline(always)]
     pub fn finish(&self, attrs: &[VertexAttributes; 3]) -> Setup {
         let (v, cov) = (&self.v, &self.coverage);
-        // Screen-space barycentrics lambda_k = E_k / area: 1 at vertex k, with
-        // per-pixel gradients 256 (a, b) / area (edge k is opposite vertex k).
         let s = SUBPIXEL as f64;
-        let scale = s / self.area as f64;
-        let [e0, e1, e2] = &cov.edges;
-        let grad = [(e0.a as f64 * scale, e0.b as f64 * scale), (e1.a as f64 * scale, e1.b as f64 * scale), (e2.a as f64 * scale, e2.b as f64 * scale)];
+        let grad = self.gradients();
         let (x0, y0) = (v[0].x as f64 / s, v[0].y as f64 / s);
         // The origin: vertex 0 moved into the covered rows' and columns' centres.
         let ox = x0.clamp(self.first_col as f64 + 0.5, self.last_col as f64 + 0.5);

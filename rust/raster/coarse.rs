@@ -1,0 +1,148 @@
+//! The coarse depth buffer: per tile of a band (its rows by `TILE`
+//! columns) a depth no nearer than the farthest its pixels hold, so that
+//! setup can drop a triangle lying wholly behind what is already drawn
+//! before its shading inputs are computed or its spans walked: the
+//! hierarchical z of GPUs, one level deep. A tile's bound only ever errs
+//! far (it starts at +inf, and the depth buffer only comes nearer between
+//! updates), so a triangle it drops would have failed the `less` test
+//! (`scan::step`) at every pixel, and the image is the same bit for bit.
+
+use crate::raster::scan::Band;
+use std::ops::RangeInclusive;
+
+/// Tile width in pixels: one 256-bit vector of depths a row. Small, so
+/// that a small triangle's tiles are soon covered whole, and an update
+/// re-reads little beyond the pixels written.
+pub const TILE: usize = 8;
+
+/// The coarse depth of a run of bands (a region's).
+#[derive(Debug)]
+pub struct CoarseDepth {
+    tiles_per_band: usize,
+    /// Per band, per tile: a depth at or beyond every pixel's in the depth buffer.
+    far: Vec<f32>,
+    /// Per tile, whether a triangle set up since the last update may write
+    /// it; and those tiles, in the order first marked.
+    dirty: Vec<bool>,
+    written: Vec<u32>,
+}
+
+impl CoarseDepth {
+    /// Nothing known yet: every tile +inf, which hides nothing.
+    pub fn new(bands: usize, width: usize) -> CoarseDepth {
+        let tiles_per_band = width.div_ceil(TILE);
+        let tiles = bands * tiles_per_band;
+        CoarseDepth { tiles_per_band, far: vec![f32::INFINITY; tiles], dirty: vec![false; tiles], written: Vec::new() }
+    }
+
+    /// Note that a triangle set up for band `band` may write its columns `first..=last`.
+    #[inline(always)]
+    pub fn touch(&mut self, band: usize, first: usize, last: usize) {
+        let row = band * self.tiles_per_band;
+        for t in row + first / TILE..=row + last / TILE {
+            if !self.dirty[t] {
+                self.dirty[t] = true;
+                self.written.push(t as u32);
+            }
+        }
+    }
+
+    /// Bring the tiles written since the last update up to date from the
+    /// depth buffers of `bands` (the run this covers), after their walks.
+    pub fn update(&mut self, bands: &[Band]) {
+        for &t in &self.written {
+            let t = t as usize;
+            let (band, tile) = (&bands[t / self.tiles_per_band], t % self.tiles_per_band);
+            let (c0, width) = (tile * TILE, band.width);
+            // Column by column down the rows, then across: comparisons, not
+            // `f32::max`, so that they compile to `maxps` (the buffer holds
+            // no NaN: a NaN depth never passes the test).
+            let mut m = [f32::NEG_INFINITY; TILE];
+            let more = |m: &mut f32, z: f32| *m = if z > *m { z } else { *m };
+            if c0 + TILE <= width {
+                for r in 0..band.rows {
+                    let z = &band.zbuf[r * width + c0..][..TILE];
+                    (0..TILE).for_each(|k| more(&mut m[k], z[k]));
+                }
+            } else {
+                // The last tile of a row whose width is not a whole number of tiles.
+                for r in 0..band.rows {
+                    (c0..width).for_each(|x| more(&mut m[x - c0], band.zbuf[r * width + x]));
+                }
+            }
+            self.far[t] = m.iter().fold(f32::NEG_INFINITY, |a, &z| if z > a { z } else { a });
+            self.dirty[t] = false;
+        }
+        self.written.clear();
+    }
+
+    /// Whether a surface whose depth is at least `nearest` everywhere over
+    /// columns `first..=last` of bands `bands` would fail the depth test at
+    /// every pixel there: every tile it meets holds nothing farther.
+    /// Loops of their own: `RangeInclusive`'s iterator was left out of line.
+    #[inline(always)]
+    pub fn hides(&self, bands: RangeInclusive<usize>, first: usize, last: usize, nearest: f32) -> bool {
+        let (t0, t1) = (first / TILE, last / TILE);
+        let mut b = *bands.start();
+        while b <= *bands.end() {
+            let far = &self.far[b * self.tiles_per_band..][..=t1];
+            let mut t = t0;
+            while t <= t1 {
+                // Written so that a NaN `nearest` hides nothing.
+                if !(far[t] <= nearest) {
+                    return false;
+                }
+                t += 1;
+            }
+            b += 1;
+        }
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn band<'a>(y0: usize, rows: usize, width: usize, rgb: &'a mut [u8], zbuf: &'a mut [f32]) -> Band<'a> {
+        Band { y0, rows, width, rgb, zbuf, linear: None, depth: None, ids: None, bary: None, colour: None }
+    }
+
+    #[test]
+    fn tiles_hold_the_farthest_depth_of_what_was_written() {
+        // Two bands of 3 rows, 20 columns: tiles 0..8, 8..16 and 16..20.
+        let (width, rows) = (20, 3);
+        let mut rgb = vec![0u8; 6 * width * rows];
+        let mut zbuf = vec![1.0f32; 2 * width * rows];
+        let mut coarse = CoarseDepth::new(2, width);
+        assert!(!coarse.hides(0..=1, 0, width - 1, 0.99), "nothing known: nothing hidden");
+        // Band 0: columns 8..20 drawn at 0.5, one pixel of tile 1 at 0.7.
+        for r in 0..rows {
+            zbuf[r * width + 8..(r + 1) * width].fill(0.5);
+        }
+        zbuf[2 * width + 11] = 0.7;
+        coarse.touch(0, 8, 19);
+        let update = |coarse: &mut CoarseDepth, rgb: &mut [u8], zbuf: &mut [f32]| {
+            let (r0, r1) = rgb.split_at_mut(3 * width * rows);
+            let (z0, z1) = zbuf.split_at_mut(width * rows);
+            coarse.update(&[band(0, rows, width, r0, z0), band(rows, rows, width, r1, z1)]);
+        };
+        update(&mut coarse, &mut rgb, &mut zbuf);
+        // Tile 0 was not written: still unknown, so it hides nothing.
+        assert!(!coarse.hides(0..=0, 0, 7, 2.0));
+        assert!(coarse.hides(0..=0, 8, 15, 0.7), "tile 1's farthest is 0.7");
+        assert!(!coarse.hides(0..=0, 8, 15, 0.69));
+        assert!(coarse.hides(0..=0, 16, 19, 0.5), "the last tile, 4 columns wide");
+        assert!(!coarse.hides(0..=0, 16, 19, 0.49));
+        assert!(!coarse.hides(0..=0, 0, 19, 0.9), "a triangle over tile 0 too");
+        // Band 1 was never updated: no triangle reaching it is hidden.
+        assert!(!coarse.hides(0..=1, 16, 19, 0.9));
+        // An update with nothing touched since changes nothing; one with a tile touched updates it.
+        zbuf[..width * rows].fill(0.25);
+        update(&mut coarse, &mut rgb, &mut zbuf);
+        assert!(!coarse.hides(0..=0, 8, 15, 0.6));
+        coarse.touch(0, 10, 12);
+        update(&mut coarse, &mut rgb, &mut zbuf);
+        assert!(coarse.hides(0..=0, 8, 15, 0.25) && !coarse.hides(0..=0, 16, 19, 0.3));
+    }
+}
