@@ -535,8 +535,8 @@ impl Prepared {
 
     /// The depth of the triangle's nearest vertex: a cheap first look for
     /// `coarse`'s test. Not a bound on what the walker computes (that is
-    /// `nearest_depth`), but a triangle nearer than some tile here is not
-    /// hidden by the exact test either, but for a vertex off screen.
+    /// `nearest_depth`, which only a vertex off screen puts beyond this),
+    /// so it may only turn a triangle away, never drop one.
     #[inline(always)]
     pub fn nearest_vertex_depth(&self) -> f32 {
         self.v[0].z.min(self.v[1].z).min(self.v[2].z) as f32
