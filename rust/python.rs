@@ -1101,7 +1101,8 @@ pub struct PyFrame {
     /// in Phong unbounded.
     #[pyo3(get)]
     error_bounds: Option<Py<PyArray2<f32>>>,
-    /// Per mesh, what the renderer decided: triangles drawn per mode, lights kept and culled.
+    /// Per mesh, what the renderer decided: triangles drawn per mode (and of
+    /// them `occluded`, found hidden and dropped before set-up), lights kept and culled.
     #[pyo3(get)]
     report: Vec<PyObject>,
 }
