@@ -19,7 +19,7 @@ checked against them: a full-screen Phong sphere within 2x of the shading
 floor; the bunny at 1080p in Phong within 2x of clear + the floor's cost for
 the bunny's covered pixels + its setup cost.
 
-Then the instruction sets of setup and the span loop: the same 1080p cells with the
+Then the instruction sets of the vertex stage, setup and the span loop: the same 1080p cells with the
 run-time AVX2 dispatch and with ``RASTER_SIMD=baseline`` (SSE2, what the
 default build targets), each in a fresh process.
 
@@ -245,7 +245,7 @@ def report(args: argparse.Namespace, data: Dict[str, Any], isa: Dict[str, Dict[s
             )
     lines += [
         "",
-        "## The instruction set of setup and the span loop (1920x1080, ms; each column a fresh process)",
+        "## The instruction set of the vertex stage, setup and the span loop (1920x1080, ms; each column a fresh process)",
         "",
         "| mesh | mode | AVX2 (run-time dispatch, the default) | SSE2 (`RASTER_SIMD=baseline`) | SSE2 / AVX2 |"
         + (" `target-cpu=native` build | native / AVX2 |" if "native" in isa else ""),

@@ -4,8 +4,10 @@ issue 6's scenes (``bench_peers.py``'s light and framing) at 1920x1080.
     python benches/profile_frame.py MESH MODE THREADS N [--dry]
 
 MESH is ``bunny`` or ``armadillo`` (from ``../shared/models``), ``sphere``
-(the 306,176-triangle UV sphere) or ``sphere960`` (the 960-triangle one,
-whose large triangles make the frame mostly span steps); MODE a shading mode; ``--dry`` sets up
+(the 306,176-triangle UV sphere), ``sphere960`` (the 960-triangle one,
+whose large triangles make the frame mostly span steps) or ``sphereN,M``
+(``Mesh.uv_sphere(1.0, N, M)``: ``sphere128,80`` is issue 6's 20,224-triangle
+one); MODE a shading mode; ``--dry`` sets up
 the triangles and draws nothing. Prints the median time, which under a
 profiler means nothing: count instructions instead, as docs/profile.md does,
 ``(I(3 renders) - I(1 render)) / 2`` inside ``render``:
@@ -36,6 +38,9 @@ def main() -> None:
         mesh = raster.Mesh.uv_sphere(1.0, 512, 300)
     elif name == "sphere960":
         mesh = raster.Mesh.uv_sphere(1.0, 32, 16)
+    elif name.startswith("sphere"):
+        segments, rings = (int(n) for n in name[len("sphere"):].split(","))
+        mesh = raster.Mesh.uv_sphere(1.0, segments, rings)
     else:
         path = MODELS / {"bunny": "stanford-bunny.obj", "armadillo": "armadillo.obj"}[name]
         if not path.exists():

@@ -1,5 +1,6 @@
-//! The instruction sets that triangle setup, the span loop and the shading
-//! floor are compiled for, chosen once at run time. The lanes code
+//! The instruction sets that the vertex stage, triangle setup, the span
+//! loop, the coarse depth's update and the shading floor are compiled for,
+//! chosen once at run time. The lanes code
 //! (lanes.rs) fuses nothing, so every one draws the same image bit for bit.
 
 /// An instruction set the hot loops are compiled for.

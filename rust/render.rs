@@ -885,7 +885,8 @@ fn draw_region<'f>(asm: &Assembly, region: &mut Region, bins: impl Iterator<Item
         }
         if asm.occlusion && !pass.dry_run {
             // The tiles the chunk wrote, now that the walks are done with it.
-            region.work.coarse.update(region.bands);
+            let coarse = &mut region.work.coarse;
+            on_isa!(pass.isa, coarse.update_avx2(region.bands), coarse.update(region.bands));
         }
     }
 }
@@ -1012,11 +1013,11 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             let materials = item_materials(item, &default_material);
             let ctx = ShadeContext { materials, lights: &lights, model: settings.specular, viewer, two_sided: settings.two_sided };
             let overridden = item.material.is_some();
-            let mut verts = vertex::transform(&posed.positions, &view, &proj, &planes, settings.width, settings.height);
+            let mut verts = vertex::transform(&posed.positions, &view, &proj, &planes, settings.width, settings.height, isa);
             // Gouraud lights every vertex once; auto lights only the corners of
             // the triangles it draws in Gouraud (usually far fewer), at setup.
             if settings.shading == ShadingMode::Gouraud {
-                vertex::light_vertices(&mut verts, &posed.positions, &posed.normals, mesh.colours.as_deref(), &mesh.indices, &ctx, (!overridden).then_some(&mesh.material_ids[..]));
+                vertex::light_vertices(&mut verts, &posed.positions, &posed.normals, mesh.colours.as_deref(), &mesh.indices, &ctx, (!overridden).then_some(&mesh.material_ids[..]), isa);
             }
             mesh_report.hidden_back_faces_culled = !settings.cull_back_faces && hidden_back_faces(mesh, &posed, materials, camera);
             let cull = settings.cull_back_faces || mesh_report.hidden_back_faces_culled;
@@ -1250,24 +1251,30 @@ mod tests {
     #[test]
     fn every_instruction_set_draws_the_same_bits() {
         // Tolerance 0: the lanes fuse nothing, so the SSE2 and AVX2 builds of
-        // the span loop round identically, in every mode (tests/test_simd.py
-        // checks the same through RASTER_SIMD from Python).
-        let mesh = crate::shapes::torus(1.0, 0.4, 40, 20).unwrap();
-        let mut scene = scene_of(mesh);
-        scene.items[0].material = Some(Material::new("m", Vec3::splat(0.2), Vec3::new(0.7, 0.5, 0.3), Vec3::splat(0.6), Vec3::ZERO, 57.0).unwrap());
-        let colours = LightColours { ambient: Vec3::ZERO, diffuse: Vec3::ONE, specular: Vec3::ONE };
-        scene.lights.push(Light::point(Vec3::new(2.0, 3.0, 4.0), crate::light::Attenuation::NONE, None, colours).unwrap());
-        let cam = camera(DVec3::new(0.5, 2.0, 3.0), DVec3::ZERO, 45.0, 0.1);
-        for shading in [ShadingMode::Flat, ShadingMode::Gouraud, ShadingMode::Phong, ShadingMode::Auto] {
-            let frame = |isa| {
-                let s = RenderSettings { width: 90, height: 70, shading, linear: true, depth: true, isa: Some(isa), ..Default::default() };
-                render(&scene, &cam, &s, &AtomicBool::new(false)).unwrap()
-            };
-            let (base, detected) = (frame(Isa::Baseline), frame(Isa::detect()));
-            assert_eq!(base.rgb, detected.rgb, "{shading:?}");
-            let bits = |v: &Option<Vec<f32>>| v.as_ref().unwrap().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&base.linear), bits(&detected.linear), "{shading:?}");
-            assert_eq!(bits(&base.depth), bits(&detected.depth), "{shading:?}");
+        // the vertex stage, setup and the span loop round identically, in
+        // every mode (tests/test_simd.py checks the same through RASTER_SIMD
+        // from Python). The second torus has more than `vertex::PARALLEL_MIN`
+        // vertices (its vertex stage runs in parallel runs), and is lit
+        // two-sided (Gouraud lights each vertex's back as well).
+        for (segments, rings, two_sided) in [(40, 20, false), (100, 50, true)] {
+            let mesh = crate::shapes::torus(1.0, 0.4, segments, rings).unwrap();
+            assert_eq!(mesh.positions.len() >= vertex::PARALLEL_MIN, two_sided, "{segments} x {rings}");
+            let mut scene = scene_of(mesh);
+            scene.items[0].material = Some(Material::new("m", Vec3::splat(0.2), Vec3::new(0.7, 0.5, 0.3), Vec3::splat(0.6), Vec3::ZERO, 57.0).unwrap());
+            let colours = LightColours { ambient: Vec3::ZERO, diffuse: Vec3::ONE, specular: Vec3::ONE };
+            scene.lights.push(Light::point(Vec3::new(2.0, 3.0, 4.0), crate::light::Attenuation::NONE, None, colours).unwrap());
+            let cam = camera(DVec3::new(0.5, 2.0, 3.0), DVec3::ZERO, 45.0, 0.1);
+            for shading in [ShadingMode::Flat, ShadingMode::Gouraud, ShadingMode::Phong, ShadingMode::Auto] {
+                let frame = |isa| {
+                    let s = RenderSettings { width: 90, height: 70, shading, linear: true, depth: true, two_sided, isa: Some(isa), ..Default::default() };
+                    render(&scene, &cam, &s, &AtomicBool::new(false)).unwrap()
+                };
+                let (base, detected) = (frame(Isa::Baseline), frame(Isa::detect()));
+                assert_eq!(base.rgb, detected.rgb, "{shading:?}, {segments} x {rings}");
+                let bits = |v: &Option<Vec<f32>>| v.as_ref().unwrap().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&base.linear), bits(&detected.linear), "{shading:?}, {segments} x {rings}");
+                assert_eq!(bits(&base.depth), bits(&detected.depth), "{shading:?}, {segments} x {rings}");
+            }
         }
     }
 
@@ -1402,7 +1409,7 @@ mod tests {
     fn coverage_counts(mesh: &Mesh, cam: &Camera, w: u32, h: u32, cull: bool) -> Vec<u8> {
         let settings = RenderSettings { width: w, height: h, cull_back_faces: cull, shading: ShadingMode::Flat, ..Default::default() };
         let planes = ClipPlanes::new(w, h);
-        let verts = vertex::transform(&mesh.positions, &cam.view(), &cam.projection_matrix(w as f64 / h as f64), &planes, w, h);
+        let verts = vertex::transform(&mesh.positions, &cam.view(), &cam.projection_matrix(w as f64 / h as f64), &planes, w, h, Isa::detect());
         let lights = Lights::default();
         let materials = [Material::default()];
         let ctx = ShadeContext { materials: &materials, lights: &lights, model: SpecularModel::Blinn, viewer: Viewer::Infinite(Vec3::Z), two_sided: false };

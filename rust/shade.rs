@@ -72,33 +72,39 @@ impl ShadeContext<'_> {
     pub fn light_all(&self, count: usize, tinted: bool, input: impl Fn(usize) -> Option<LitPoint>, mut output: impl FnMut(usize, Vec3)) {
         let mut batch = [(0usize, LitPoint::default()); LANES];
         let mut len = 0;
-        let mut flush = |batch: &[(usize, LitPoint)]| {
-            // Lanes past the batch repeat its first point: lit, not written.
-            let mut lanes = [[[0.0; LANES]; 3]; 3];
-            for k in 0..LANES {
-                let q = &batch[if k < batch.len() { k } else { 0 }].1;
-                for (lane, v) in lanes.iter_mut().zip([q.position, q.normal, q.tint]) {
-                    (lane[0][k], lane[1][k], lane[2][k]) = (v.x, v.y, v.z);
-                }
-            }
-            let [p, n, t] = lanes.map(V3::from_arrays);
-            let c = self.light_points(batch[0].1.material, p, n, tinted.then_some(t));
-            let c = c.to_arrays();
-            for (k, (i, _)) in batch.iter().enumerate() {
-                output(*i, Vec3::new(c[0][k], c[1][k], c[2][k]));
-            }
-        };
         for i in 0..count {
             let Some(point) = input(i) else { continue };
             if len == LANES || (len > 0 && batch[0].1.material != point.material) {
-                flush(&batch[..len]);
+                self.light_batch(&batch[..len], tinted, &mut output);
                 len = 0;
             }
             batch[len] = (i, point);
             len += 1;
         }
         if len > 0 {
-            flush(&batch[..len]);
+            self.light_batch(&batch[..len], tinted, &mut output);
+        }
+    }
+
+    /// Light one batch of `light_all`'s points, all of one material. A
+    /// method, always inlined: as a closure called from two places it was
+    /// left out of line, compiled for the baseline instruction set whatever
+    /// its callers were compiled for (docs/profile.md, eighteenth round).
+    #[inline(always)]
+    fn light_batch(&self, batch: &[(usize, LitPoint)], tinted: bool, output: &mut impl FnMut(usize, Vec3)) {
+        // Lanes past the batch repeat its first point: lit, not written.
+        let mut lanes = [[[0.0; LANES]; 3]; 3];
+        for k in 0..LANES {
+            let q = &batch[if k < batch.len() { k } else { 0 }].1;
+            for (lane, v) in lanes.iter_mut().zip([q.position, q.normal, q.tint]) {
+                (lane[0][k], lane[1][k], lane[2][k]) = (v.x, v.y, v.z);
+            }
+        }
+        let [p, n, t] = lanes.map(V3::from_arrays);
+        let c = self.light_points(batch[0].1.material, p, n, tinted.then_some(t));
+        let c = c.to_arrays();
+        for (k, (i, _)) in batch.iter().enumerate() {
+            output(*i, Vec3::new(c[0][k], c[1][k], c[2][k]));
         }
     }
 }

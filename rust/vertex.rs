@@ -6,6 +6,8 @@ use crate::raster::setup::{to_window, WindowVertex};
 use crate::shade::{LitPoint, ShadeContext};
 use glam::{DMat4, DVec4, Vec3};
 use rayon::prelude::*;
+use crate::isa::{on_isa, Isa};
+use std::mem::MaybeUninit;
 use std::sync::Mutex;
 
 #[derive(Default)]
@@ -40,29 +42,71 @@ pub fn recycle(vs: Vertices) {
     }
 }
 
-/// Transform world `positions` to clip and window space.
-pub fn transform(positions: &[Vec3], view: &DMat4, proj: &DMat4, planes: &ClipPlanes, width: u32, height: u32) -> Vertices {
-    let map = |p: &Vec3| {
-        let v = *view * p.as_dvec3().extend(1.0);
-        let c = *proj * v;
-        let w = planes.inside(c).then(|| to_window(c, width as f64, height as f64));
-        (c, (w, -v.z))
-    };
-    // Straight into the three arrays (no array of tuples in between), spare ones where there are.
+/// Transform world `positions` to clip and window space, with the
+/// instruction set `isa` (the same bits in every one: nothing is fused).
+pub fn transform(positions: &[Vec3], view: &DMat4, proj: &DMat4, planes: &ClipPlanes, width: u32, height: u32, isa: Isa) -> Vertices {
+    // Straight into the three arrays, spare ones where there are.
     let mut vs = SPARE.lock().unwrap_or_else(|e| e.into_inner()).pop().unwrap_or_default();
+    let n = positions.len();
     vs.clip.clear();
     vs.window.clear();
     vs.view_depth.clear();
     vs.colours.clear();
     vs.colour_material.clear();
-    let mut arrays = (std::mem::take(&mut vs.clip), (std::mem::take(&mut vs.window), std::mem::take(&mut vs.view_depth)));
-    if positions.len() >= PARALLEL_MIN {
-        arrays.par_extend(positions.par_iter().map(map));
+    vs.clip.reserve(n);
+    vs.window.reserve(n);
+    vs.view_depth.reserve(n);
+    let space = Space { view, proj, planes, width: width as f64, height: height as f64 };
+    let (clip, window, depth) = (&mut vs.clip.spare_capacity_mut()[..n], &mut vs.window.spare_capacity_mut()[..n], &mut vs.view_depth.spare_capacity_mut()[..n]);
+    let run = |p: &[Vec3], out: Out| on_isa!(isa, transform_run_avx2(&space, p, out), transform_run(&space, p, out));
+    if n >= PARALLEL_MIN {
+        let outs = clip.par_chunks_mut(RUN).zip(window.par_chunks_mut(RUN)).zip(depth.par_chunks_mut(RUN));
+        positions.par_chunks(RUN).zip(outs).for_each(|(p, ((c, w), d))| run(p, (c, w, d)));
     } else {
-        arrays.extend(positions.iter().map(map));
+        run(positions, (clip, window, depth));
     }
-    (vs.clip, (vs.window, vs.view_depth)) = arrays;
+    // SAFETY: `transform_run` wrote the first `n` items of each array's spare capacity.
+    unsafe {
+        vs.clip.set_len(n);
+        vs.window.set_len(n);
+        vs.view_depth.set_len(n);
+    }
     vs
+}
+
+/// Vertices a job of the vertex stage transforms or lights.
+const RUN: usize = 1024;
+
+/// What `transform` maps a position with.
+struct Space<'a> {
+    view: &'a DMat4,
+    proj: &'a DMat4,
+    planes: &'a ClipPlanes,
+    width: f64,
+    height: f64,
+}
+
+/// A run of `transform`'s outputs, to be written: clip position, window
+/// position (inside every clip plane) and view depth.
+type Out<'o> = (&'o mut [MaybeUninit<DVec4>], &'o mut [MaybeUninit<Option<WindowVertex>>], &'o mut [MaybeUninit<f64>]);
+
+/// Transform `positions` into `out`, every item of it.
+#[inline(always)]
+fn transform_run(space: &Space, positions: &[Vec3], (clip, window, depth): Out) {
+    for (k, p) in positions.iter().enumerate() {
+        let v = *space.view * p.as_dvec3().extend(1.0);
+        let c = *space.proj * v;
+        clip[k].write(c);
+        window[k].write(space.planes.inside(c).then(|| to_window(c, space.width, space.height)));
+        depth[k].write(-v.z);
+    }
+}
+
+/// `transform_run` compiled for AVX2: f64 arithmetic four lanes at a time.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn transform_run_avx2(space: &Space, positions: &[Vec3], out: Out) {
+    transform_run(space, positions, out)
 }
 
 /// Gouraud's per-vertex lighting. A vertex is lit with the material of the
@@ -71,7 +115,7 @@ pub fn transform(positions: &[Vec3], view: &DMat4, proj: &DMat4, planes: &ClipPl
 /// `positions` and `normals` are the posed mesh's (world space); `tints`
 /// its vertex colours, where it has them; `material_ids` each triangle's
 /// material, None where every triangle has material 0.
-pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], tints: Option<&[Vec3]>, indices: &[[u32; 3]], ctx: &ShadeContext, material_ids: Option<&[u32]>) {
+pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], tints: Option<&[Vec3]>, indices: &[[u32; 3]], ctx: &ShadeContext, material_ids: Option<&[u32]>, isa: Isa) {
     // Into the spare arrays `transform` left (cleared) in `vs`.
     let mut material = std::mem::take(&mut vs.colour_material);
     let uniform = match material_ids {
@@ -95,20 +139,43 @@ pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], t
     }
     // Lit in parallel runs, each `LANES` vertices of one material at a time (`light_all`).
     let n = positions.len();
-    let run = if n >= PARALLEL_MIN { 1024 } else { n.max(1) };
+    let run = if n >= PARALLEL_MIN { RUN } else { n.max(1) };
     let mut colours = std::mem::take(&mut vs.colours);
     colours.resize(n, (Vec3::ZERO, Vec3::ZERO));
-    colours.par_chunks_mut(run).enumerate().for_each(|(r, out)| {
-        let point = |k: usize, flip: f32| {
-            let i = r * run + k;
-            let (m, n) = (material[i], normals[i]);
-            (m != u32::MAX && n != Vec3::ZERO).then(|| LitPoint { material: m, position: positions[i], normal: n * flip, tint: tints.map_or(Vec3::ONE, |c| c[i]) })
-        };
-        ctx.light_all(out.len(), tints.is_some(), |k| point(k, 1.0), |k, c| out[k] = (c, c));
-        if ctx.two_sided {
-            ctx.light_all(out.len(), tints.is_some(), |k| point(k, -1.0), |k, c| out[k].1 = c);
-        }
-    });
+    let lit = Lit { positions, normals, tints, material: &material, ctx };
+    colours.par_chunks_mut(run).enumerate().for_each(|(r, out)| on_isa!(isa, light_run_avx2(&lit, r * run, out), light_run(&lit, r * run, out)));
     vs.colours = colours;
     vs.colour_material = material;
+}
+
+/// What `light_vertices` lights each vertex with.
+struct Lit<'a> {
+    positions: &'a [Vec3],
+    normals: &'a [Vec3],
+    tints: Option<&'a [Vec3]>,
+    /// Each vertex's material, `u32::MAX` where no triangle of one uses it.
+    material: &'a [u32],
+    ctx: &'a ShadeContext<'a>,
+}
+
+/// Light vertices `first..` into `out` (front, and back where two-sided).
+#[inline(always)]
+fn light_run(lit: &Lit, first: usize, out: &mut [(Vec3, Vec3)]) {
+    let point = |k: usize, flip: f32| {
+        let i = first + k;
+        let (m, n) = (lit.material[i], lit.normals[i]);
+        (m != u32::MAX && n != Vec3::ZERO).then(|| LitPoint { material: m, position: lit.positions[i], normal: n * flip, tint: lit.tints.map_or(Vec3::ONE, |c| c[i]) })
+    };
+    let tinted = lit.tints.is_some();
+    lit.ctx.light_all(out.len(), tinted, |k| point(k, 1.0), |k, c| out[k] = (c, c));
+    if lit.ctx.two_sided {
+        lit.ctx.light_all(out.len(), tinted, |k| point(k, -1.0), |k, c| out[k].1 = c);
+    }
+}
+
+/// `light_run` compiled for AVX2: the lighting's lanes in 256-bit registers.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn light_run_avx2(lit: &Lit, first: usize, out: &mut [(Vec3, Vec3)]) {
+    light_run(lit, first, out)
 }

@@ -1,4 +1,4 @@
-"""Triangle setup and the span loop run AVX2 code where the CPU has it and SSE2 code otherwise
+"""The vertex stage, triangle setup and the span loop run AVX2 code where the CPU has it and SSE2 code otherwise
 (``RASTER_SIMD=baseline`` forces the latter); nothing is fused, so both must
 draw the same image bit for bit. Each variant renders in a fresh process
 (the choice is read once per process)."""

@@ -49,6 +49,7 @@ impl CoarseDepth {
 
     /// Bring the tiles written since the last update up to date from the
     /// depth buffers of `bands` (the run this covers), after their walks.
+    #[inline(always)]
     pub fn update(&mut self, bands: &[Band]) {
         for &t in &self.written {
             let t = t as usize;
@@ -74,6 +75,15 @@ impl CoarseDepth {
             self.dirty[t] = false;
         }
         self.written.clear();
+    }
+
+    /// `update` compiled for AVX2: a tile's row of depths in one vector.
+    /// In the baseline's two it was 6% of the bunny's Gouraud frame
+    /// (docs/profile.md, eighteenth round).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    pub fn update_avx2(&mut self, bands: &[Band]) {
+        self.update(bands)
     }
 
     /// Whether a surface whose depth is at least `nearest` everywhere over
