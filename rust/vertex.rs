@@ -2,11 +2,11 @@
 //! and for Gouraud, lit once (front and, for two-sided lighting, back).
 
 use crate::clip::ClipPlanes;
+use crate::isa::{on_isa, Isa};
 use crate::raster::setup::{to_window, WindowVertex};
 use crate::shade::{LitPoint, ShadeContext};
 use glam::{DMat4, DVec4, Vec3};
 use rayon::prelude::*;
-use crate::isa::{on_isa, Isa};
 use std::mem::MaybeUninit;
 use std::sync::Mutex;
 
@@ -102,7 +102,8 @@ fn transform_run(space: &Space, positions: &[Vec3], (clip, window, depth): Out) 
     }
 }
 
-/// `transform_run` compiled for AVX2: f64 arithmetic four lanes at a time.
+/// `transform_run` compiled for AVX2: 30% fewer instructions than the
+/// baseline's for the Armadillo (docs/profile.md, eighteenth round).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn transform_run_avx2(space: &Space, positions: &[Vec3], out: Out) {

@@ -77,9 +77,10 @@ impl CoarseDepth {
         self.written.clear();
     }
 
-    /// `update` compiled for AVX2: a tile's row of depths in one vector.
-    /// In the baseline's two it was 6% of the bunny's Gouraud frame
-    /// (docs/profile.md, eighteenth round).
+    /// `update` compiled for AVX2: a tile's row of eight depths in one
+    /// vector, where the baseline takes two. Compiled for the baseline, the
+    /// update was 6% of the bunny's Gouraud frame (docs/profile.md,
+    /// eighteenth round).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     pub fn update_avx2(&mut self, bands: &[Band]) {
