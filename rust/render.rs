@@ -1255,7 +1255,8 @@ mod tests {
         // every mode (tests/test_simd.py checks the same through RASTER_SIMD
         // from Python). The second torus has more than `vertex::PARALLEL_MIN`
         // vertices (its vertex stage runs in parallel runs), and is lit
-        // two-sided (Gouraud lights each vertex's back as well).
+        // two-sided (its back colours reach no pixel of a closed torus:
+        // `vertex`'s own test compares them).
         for (segments, rings, two_sided) in [(40, 20, false), (100, 50, true)] {
             let mesh = crate::shapes::torus(1.0, 0.4, segments, rings).unwrap();
             assert_eq!(mesh.positions.len() >= vertex::PARALLEL_MIN, two_sided, "{segments} x {rings}");

@@ -180,3 +180,50 @@ fn light_run(lit: &Lit, first: usize, out: &mut [(Vec3, Vec3)]) {
 fn light_run_avx2(lit: &Lit, first: usize, out: &mut [(Vec3, Vec3)]) {
     light_run(lit, first, out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::light::{Attenuation, Light, LightColours, Material};
+    use crate::lighting::{Lights, SpecularModel, Viewer};
+    use glam::DVec3;
+
+    #[test]
+    fn every_instruction_set_transforms_and_lights_the_same_bits() {
+        // Tolerance 0: nothing is fused, so the baseline and AVX2 runs give
+        // the same bits. Compared here, not through an image: a closed torus
+        // shows no back face, so its back colours (two-sided lighting) never
+        // reach a pixel. More than `PARALLEL_MIN` vertices, so they run in
+        // parallel runs, the last shorter than `RUN`; with and without tints.
+        let mesh = crate::shapes::torus(1.0, 0.4, 100, 50).unwrap();
+        let n = mesh.positions.len();
+        assert!(n > PARALLEL_MIN && n % RUN != 0, "{n} vertices");
+        let (w, h) = (90, 70);
+        let view = DMat4::look_at_rh(DVec3::new(0.5, 2.0, 3.0), DVec3::ZERO, DVec3::Y);
+        let proj = DMat4::perspective_rh_gl(0.8, w as f64 / h as f64, 0.1, 100.0);
+        let planes = ClipPlanes::new(w, h);
+        let materials = [Material::new("m", Vec3::splat(0.2), Vec3::new(0.7, 0.5, 0.3), Vec3::splat(0.6), Vec3::ZERO, 57.0).unwrap()];
+        let colours = LightColours { ambient: Vec3::ZERO, diffuse: Vec3::ONE, specular: Vec3::ONE };
+        let lights = Lights { global_ambient: Vec3::splat(0.1), lights: vec![Light::point(Vec3::new(2.0, 3.0, 4.0), Attenuation::NONE, None, colours).unwrap()] };
+        let ctx = ShadeContext { materials: &materials, lights: &lights, model: SpecularModel::Blinn, viewer: Viewer::Local(Vec3::new(0.5, 2.0, 3.0)), two_sided: true };
+        let tints: Vec<Vec3> = (0..n).map(|i| Vec3::new(0.5 + 0.5 * (i % 7) as f32 / 7.0, 0.8, 1.0 - 0.5 * (i % 5) as f32 / 5.0)).collect();
+        let bits = |vs: &Vertices| {
+            let mut out: Vec<u64> = Vec::new();
+            out.extend(vs.clip.iter().flat_map(|c| c.to_array().map(f64::to_bits)));
+            out.extend(vs.window.iter().flat_map(|v| v.map_or([u64::MAX; 4], |v| [v.x as u64, v.y as u64, v.z.to_bits(), v.inv_w.to_bits()])));
+            out.extend(vs.view_depth.iter().map(|d| d.to_bits()));
+            out.extend(vs.colours.iter().flat_map(|(f, b)| [f.to_array(), b.to_array()].concat().into_iter().map(|c| c.to_bits() as u64)));
+            out
+        };
+        for tinted in [false, true] {
+            let run = |isa| {
+                let mut vs = transform(&mesh.positions, &view, &proj, &planes, w, h, isa);
+                light_vertices(&mut vs, &mesh.positions, &mesh.normals, tinted.then_some(&tints[..]), &mesh.indices, &ctx, None, isa);
+                let b = bits(&vs);
+                assert!(vs.window.iter().any(Option::is_some) && vs.colours.iter().any(|(f, b)| f != b), "the torus is on screen and lit on both sides");
+                b
+            };
+            assert_eq!(run(Isa::Baseline), run(Isa::detect()), "tinted {tinted}");
+        }
+    }
+}
