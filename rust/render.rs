@@ -20,7 +20,7 @@ use crate::lighting::{Lights, SpecularModel, Viewer};
 use crate::mesh::Mesh;
 use crate::outputs;
 use crate::normals::face_normal;
-use crate::raster::coarse::CoarseDepth;
+use crate::raster::coarse::{self, CoarseDepth};
 use crate::raster::scan::{background_rgb, scan_triangle, Band, Deferred, SpanShader};
 use crate::raster::setup::{prepare, rows_between, rows_covered, to_window, y_extent, Coverage, Prepared, WindowVertex, ATTRIBUTES};
 use crate::refraction::Glass;
@@ -41,6 +41,8 @@ pub const MAX_PIXELS: u64 = 1 << 27;
 
 /// Rows per screen band, the unit of work of the span walkers.
 const BAND_ROWS: usize = 16;
+// A band's rows touched in a tile are one `u16` (`CoarseDepth::touch`).
+const _: () = assert!(BAND_ROWS <= coarse::MAX_ROWS);
 /// Triangles a region sets up before walking its bands over them: the
 /// set-up triangles (about 400 bytes each) stay in the core's cache, and
 /// their memory is bounded whatever the mesh size.
@@ -301,10 +303,14 @@ impl ChunkWork {
         let i = self.tris.len() as u32;
         if let Some(bins) = self.bins_of(&piece.coverage) {
             let (first, last) = piece.columns();
+            let (row0, row1) = (piece.coverage.first_row as usize, piece.coverage.last_row as usize);
             for b in bins {
                 self.bins[b].push(i);
                 if coarse {
-                    self.coarse.touch(b, first, last);
+                    // The piece's rows within band b, as bits from its first row.
+                    let y0 = (self.band0 + b) * BAND_ROWS;
+                    let (lo, hi) = (row0.max(y0) - y0, row1.min(y0 + BAND_ROWS - 1) - y0);
+                    self.coarse.touch(b, first, last, ((2u32 << hi) - (1u32 << lo)) as u16);
                 }
             }
         }
@@ -349,7 +355,17 @@ struct Assembly<'a> {
     /// writes keep their older, farther bound: a mesh after it is tested
     /// against that, which drops less but never wrongly.
     occlusion: bool,
+    /// The mesh has `LARGE_MESH` triangles or more: setup asks for their
+    /// indices and material ids ahead of use (`set_up`).
+    large: bool,
 }
+
+/// Triangles from which setup asks for a triangle's indices and material id
+/// ahead of use. A smaller mesh's (12 and 4 bytes a triangle) stay in a core's
+/// cache, and asking cost the 20,224-triangle sphere 3% to 5% of its Gouraud
+/// frame at two threads; the Armadillo's took 0.84x to 0.91x the time with
+/// them (docs/profile.md, nineteenth round).
+const LARGE_MESH: usize = 1 << 16;
 
 /// Index into the item's material table of triangle `f`'s material.
 fn material_index(mesh: &Mesh, overridden: bool, f: usize) -> u32 {
@@ -400,8 +416,8 @@ impl Assembly<'_> {
         }
     }
 
-    /// Ask for what setting up triangle `f` reads of its vertices (`all`:
-    /// or only their window positions, what binning reads) to be brought
+    /// Ask for what setting up triangle `f` reads of its vertices and its
+    /// material id (`all`: or only the vertices' window positions, what binning reads) to be brought
     /// into cache: a mesh's triangles may name vertices far apart in its
     /// arrays (the Armadillo's consecutive corners lie a median 4,289
     /// vertices apart), each read a miss that the hardware prefetcher
@@ -409,6 +425,9 @@ impl Assembly<'_> {
     #[inline(always)]
     fn prefetch_corners(&self, f: usize, all: bool) {
         let (verts, posed) = (self.verts, self.posed);
+        if all && self.large && !self.overridden {
+            prefetch_item(&self.mesh.material_ids, f);
+        }
         for i in self.corner_indices(f) {
             prefetch_item(&verts.window, i);
             if all {
@@ -581,6 +600,14 @@ struct Needs {
 fn set_up(asm: &Assembly, faces: &[u32], work: &mut ChunkWork) {
     work.clear();
     for (k, &f) in faces.iter().enumerate() {
+        // The corner indices that the prefetch below will read, further ahead:
+        // a region's faces skip those binned elsewhere, and perf put 6% of
+        // setup's time at two threads on that read (docs/profile.md, nineteenth round).
+        if asm.large {
+            if let Some(&further) = faces.get(k + 2 * CORNERS_AHEAD) {
+                prefetch_item(&asm.mesh.indices, further as usize);
+            }
+        }
         if let Some(&ahead) = faces.get(k + CORNERS_AHEAD) {
             asm.prefetch_corners(ahead as usize, true);
         }
@@ -1022,7 +1049,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             mesh_report.hidden_back_faces_culled = !settings.cull_back_faces && hidden_back_faces(mesh, &posed, materials, camera);
             let cull = settings.cull_back_faces || mesh_report.hidden_back_faces_culled;
             let glass = materials.iter().any(|m| m.glass.is_some());
-            let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: settings.shading, planes, settings, overridden, first_id, cull, occlusion: coarse && !glass && !cull };
+            let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: settings.shading, planes, settings, overridden, first_id, cull, occlusion: coarse && !glass && !cull, large: mesh.indices.len() >= LARGE_MESH };
             let n = mesh.indices.len();
             // Bin the triangles to the regions their rows fall in; a single
             // region takes every triangle, unbinned (`prepare` culls).
@@ -1415,7 +1442,7 @@ mod tests {
         let materials = [Material::default()];
         let ctx = ShadeContext { materials: &materials, lights: &lights, model: SpecularModel::Blinn, viewer: Viewer::Infinite(Vec3::Z), two_sided: false };
         let posed = pose(mesh, &Transform::IDENTITY).unwrap();
-        let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: ShadingMode::Flat, planes, settings: &settings, overridden: true, first_id: 0, cull, occlusion: false };
+        let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: ShadingMode::Flat, planes, settings: &settings, overridden: true, first_id: 0, cull, occlusion: false, large: false };
         let mut work = ChunkWork::new(0, (h as usize).div_ceil(BAND_ROWS), w as usize);
         for f in 0..mesh.indices.len() {
             asm.triangle(f, &mut work);

@@ -15,15 +15,51 @@ use std::ops::RangeInclusive;
 /// re-reads little beyond the pixels written.
 pub const TILE: usize = 8;
 
+/// The most rows a band may have: a tile's rows touched are one `u16`.
+pub const MAX_ROWS: usize = 16;
+
+/// What the depth buffer is cleared to (`Band::clear`).
+const CLEARED: f32 = 1.0;
+
+/// The larger of two depths: a comparison, not `f32::max`, so that it
+/// compiles to `maxps` (the buffer holds no NaN: a NaN depth never passes the test).
+#[inline(always)]
+fn more(m: f32, z: f32) -> f32 {
+    if z > m { z } else { m }
+}
+
+/// The farthest of `N` depths (`N` a power of two), halves against halves:
+/// vector maxima, where a fold is a chain of `N - 1` scalar ones.
+#[inline(always)]
+fn farthest<const N: usize>(z: &[f32; N]) -> f32 {
+    let mut m = *z;
+    let mut n = N;
+    while n > 1 {
+        n /= 2;
+        for k in 0..n {
+            m[k] = more(m[k], m[k + n]);
+        }
+    }
+    m[0]
+}
+
 /// The coarse depth of a run of bands (a region's).
 #[derive(Debug)]
 pub struct CoarseDepth {
     tiles_per_band: usize,
     /// Per band, per tile: a depth at or beyond every pixel's in the depth buffer.
     far: Vec<f32>,
-    /// Per tile, whether a triangle set up since the last update may write
-    /// it; and those tiles, in the order first marked.
-    dirty: Vec<bool>,
+    /// Per tile, per row: a depth at or beyond each of the row's pixels.
+    /// An update re-reads only the rows written since the last: re-reading
+    /// all of a tile's rows, most of them last touched long before and gone
+    /// from the cache, was most of the update's cost (docs/profile.md,
+    /// nineteenth round). Every row starts at the cleared depth buffer's 1,
+    /// which no depth it holds exceeds (a fragment passes only where it is
+    /// nearer than what the buffer holds).
+    row_far: Vec<f32>,
+    /// Per tile, the rows a triangle set up since the last update may
+    /// write (bit r: row r of its band); and those tiles, in the order first marked.
+    dirty: Vec<u16>,
     written: Vec<u32>,
 }
 
@@ -32,18 +68,19 @@ impl CoarseDepth {
     pub fn new(bands: usize, width: usize) -> CoarseDepth {
         let tiles_per_band = width.div_ceil(TILE);
         let tiles = bands * tiles_per_band;
-        CoarseDepth { tiles_per_band, far: vec![f32::INFINITY; tiles], dirty: vec![false; tiles], written: Vec::new() }
+        CoarseDepth { tiles_per_band, far: vec![f32::INFINITY; tiles], row_far: vec![CLEARED; tiles * MAX_ROWS], dirty: vec![0; tiles], written: Vec::new() }
     }
 
-    /// Note that a triangle set up for band `band` may write its columns `first..=last`.
+    /// Note that a triangle set up for band `band` may write its columns
+    /// `first..=last` in the rows of that band set in `rows`.
     #[inline(always)]
-    pub fn touch(&mut self, band: usize, first: usize, last: usize) {
+    pub fn touch(&mut self, band: usize, first: usize, last: usize, rows: u16) {
         let row = band * self.tiles_per_band;
         for t in row + first / TILE..=row + last / TILE {
-            if !self.dirty[t] {
-                self.dirty[t] = true;
+            if self.dirty[t] == 0 {
                 self.written.push(t as u32);
             }
+            self.dirty[t] |= rows;
         }
     }
 
@@ -55,24 +92,23 @@ impl CoarseDepth {
             let t = t as usize;
             let (band, tile) = (&bands[t / self.tiles_per_band], t % self.tiles_per_band);
             let (c0, width) = (tile * TILE, band.width);
-            // Column by column down the rows, then across: comparisons, not
-            // `f32::max`, so that they compile to `maxps` (the buffer holds
-            // no NaN: a NaN depth never passes the test).
-            let mut m = [f32::NEG_INFINITY; TILE];
-            let more = |m: &mut f32, z: f32| *m = if z > *m { z } else { *m };
-            if c0 + TILE <= width {
-                for r in 0..band.rows {
-                    let z = &band.zbuf[r * width + c0..][..TILE];
-                    (0..TILE).for_each(|k| more(&mut m[k], z[k]));
-                }
-            } else {
-                // The last tile of a row whose width is not a whole number of tiles.
-                for r in 0..band.rows {
-                    (c0..width).for_each(|x| more(&mut m[x - c0], band.zbuf[r * width + x]));
-                }
+            debug_assert!(band.rows <= MAX_ROWS);
+            let row_far: &mut [f32; MAX_ROWS] = (&mut self.row_far[t * MAX_ROWS..][..MAX_ROWS]).try_into().expect("a tile's rows");
+            // A loop over the set bits, not a filtered range (left out of line).
+            let mut rows = self.dirty[t] as u32;
+            while rows != 0 {
+                let r = rows.trailing_zeros() as usize;
+                rows &= rows - 1;
+                let z = &band.zbuf[r * width + c0..r * width + width.min(c0 + TILE)];
+                row_far[r] = match <&[f32; TILE]>::try_from(z) {
+                    Ok(z) => farthest(z),
+                    // The last tile of a row whose width is not a whole number of tiles.
+                    Err(_) => z.iter().fold(f32::NEG_INFINITY, |m, &z| more(m, z)),
+                };
             }
-            self.far[t] = m.iter().fold(f32::NEG_INFINITY, |a, &z| if z > a { z } else { a });
-            self.dirty[t] = false;
+            // Rows past the band's last keep the cleared depth, which bounds none of its own.
+            self.far[t] = if band.rows == MAX_ROWS { farthest(row_far) } else { row_far[..band.rows].iter().fold(f32::NEG_INFINITY, |m, &z| more(m, z)) };
+            self.dirty[t] = 0;
         }
         self.written.clear();
     }
@@ -132,7 +168,7 @@ mod tests {
             zbuf[r * width + 8..(r + 1) * width].fill(0.5);
         }
         zbuf[2 * width + 11] = 0.7;
-        coarse.touch(0, 8, 19);
+        coarse.touch(0, 8, 19, 0b111);
         let update = |coarse: &mut CoarseDepth, rgb: &mut [u8], zbuf: &mut [f32]| {
             let (r0, r1) = rgb.split_at_mut(3 * width * rows);
             let (z0, z1) = zbuf.split_at_mut(width * rows);
@@ -152,8 +188,20 @@ mod tests {
         zbuf[..width * rows].fill(0.25);
         update(&mut coarse, &mut rgb, &mut zbuf);
         assert!(!coarse.hides(0..=0, 8, 15, 0.6));
-        coarse.touch(0, 10, 12);
+        // Only the rows marked are read again: the others keep their older, farther bound.
+        coarse.touch(0, 10, 12, 0b010);
+        update(&mut coarse, &mut rgb, &mut zbuf);
+        assert!(coarse.hides(0..=0, 8, 15, 0.7) && !coarse.hides(0..=0, 8, 15, 0.69), "rows 0 and 2 still bound by 0.5 and 0.7");
+        coarse.touch(0, 10, 12, 0b101);
         update(&mut coarse, &mut rgb, &mut zbuf);
         assert!(coarse.hides(0..=0, 8, 15, 0.25) && !coarse.hides(0..=0, 16, 19, 0.3));
+        // A tile first written in one row: its other rows are not read (here
+        // written behind the coarse depth's back), but bound by the cleared 1.
+        let band1 = width * rows;
+        zbuf[band1..].fill(0.5);
+        zbuf[band1..band1 + 8].fill(0.125);
+        coarse.touch(1, 0, 7, 0b001);
+        update(&mut coarse, &mut rgb, &mut zbuf);
+        assert!(coarse.hides(1..=1, 0, 7, 1.0) && !coarse.hides(1..=1, 0, 7, 0.99), "rows 1 and 2 of band 1 unread: bound by 1");
     }
 }
