@@ -361,10 +361,10 @@ struct Assembly<'a> {
 }
 
 /// Triangles from which setup asks for a triangle's indices and material id
-/// ahead of use. A smaller mesh's (12 and 4 bytes a triangle) stay in a core's
-/// cache, and asking cost the 20,224-triangle sphere 3% to 5% of its Gouraud
-/// frame at two threads; the Armadillo's took 0.84x to 0.91x the time with
-/// them (docs/profile.md, nineteenth round).
+/// ahead of use. A smaller mesh's indices and ids (16 bytes a triangle)
+/// stay in a core's cache, and asking cost the 20,224-triangle sphere 3% to
+/// 5% of its Gouraud frame at two threads; the Armadillo's frame took 0.84x
+/// to 0.91x its time with them (docs/profile.md, nineteenth round).
 const LARGE_MESH: usize = 1 << 16;
 
 /// Index into the item's material table of triangle `f`'s material.
