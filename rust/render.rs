@@ -21,7 +21,7 @@ use crate::mesh::Mesh;
 use crate::outputs;
 use crate::normals::face_normal;
 use crate::raster::coarse::{self, CoarseDepth};
-use crate::raster::scan::{background_rgb, scan_triangle, Band, Deferred, SpanShader};
+use crate::raster::scan::{scan_triangle, Band, Deferred, SpanShader};
 use crate::raster::setup::{prepare, rows_between, rows_covered, to_window, y_extent, Coverage, Prepared, WindowVertex, ATTRIBUTES};
 use crate::refraction::Glass;
 use crate::supersample;
@@ -31,6 +31,7 @@ use crate::transparent::{Layer, NormalShader, Refraction, Resolve, Surface};
 use crate::vertex::{self, Vertices};
 use glam::{DVec3, DVec4, Vec3};
 use rayon::prelude::*;
+use std::mem::MaybeUninit;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
@@ -859,17 +860,17 @@ struct Region<'r, 'b> {
     bands: &'r mut [Band<'b>],
     glass: Option<&'r mut [(Band<'b>, Band<'b>)]>,
     work: ChunkWork,
-    /// Which bands are cleared: each just before its first walk, while
-    /// its rows are written on the core that draws them and stay in its
-    /// cache for the walk; those no triangle touched, after the last mesh.
-    cleared: Vec<bool>,
+    /// Each band's colour rows until it is cleared (None after): each just
+    /// before its first walk, while its rows are written on the core that
+    /// draws them and stay in its cache for the walk; those no triangle
+    /// touched, after the last mesh.
+    unwritten: &'r mut [Option<&'b mut [MaybeUninit<u8>]>],
 }
 
-/// Clear `band` unless `cleared` says it is.
-fn clear_once(band: &mut Band, cleared: &mut bool, background: Vec3) {
-    if !*cleared {
-        band.clear(background);
-        *cleared = true;
+/// Clear `band` unless it is: where its colour rows are still `unwritten`.
+fn clear_once<'b>(band: &mut Band<'b>, unwritten: &mut Option<&'b mut [MaybeUninit<u8>]>, background: Vec3) {
+    if let Some(rgb) = unwritten.take() {
+        band.clear(rgb, background);
     }
 }
 
@@ -901,7 +902,7 @@ fn draw_region<'f>(asm: &Assembly, region: &mut Region, bins: impl Iterator<Item
             // Only the bands the chunk touches: a walk's start costs more than an empty bin's test.
             for k in (0..region.bands.len()).filter(|&k| !region.work.bins[k].is_empty()) {
                 let band = &mut region.bands[k];
-                clear_once(band, &mut region.cleared[k], pass.background);
+                clear_once(band, &mut region.unwritten[k], pass.background);
                 on_isa!(pass.isa, scan_band_avx2(k, band, chunk, pass.ctx, pass.cancel), scan_band::<false>(k, band, chunk, pass.ctx, pass.cancel));
             }
         }
@@ -954,7 +955,8 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
     let settings = &RenderSettings { linear: want_linear || has_glass, depth: want_depth || has_glass, ..settings.clone() };
     let mut layers = has_glass.then(|| [Layer::new(width * height), Layer::new(width * height)]);
     let pixels = width * height;
-    let mut rgb = background_rgb(width, height, BAND_ROWS, scene.background);
+    // The colour, written band by band as each is cleared (`Band::clear`).
+    let mut rgb: Vec<u8> = Vec::with_capacity(3 * pixels);
     // The depth buffer of an earlier render, cleared by the bands like a new one.
     let mut zbuf = std::mem::take(&mut *SPARE_ZBUF.lock().unwrap_or_else(|e| e.into_inner()));
     zbuf.resize(pixels, 0.0);
@@ -978,15 +980,15 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         let mut id = ids.as_deref_mut().map(|d| d.chunks_mut(rows));
         let mut bar = bary.as_deref_mut().map(|d| d.chunks_mut(3 * rows));
         let mut col = colour.as_deref_mut().map(|d| d.chunks_mut(3 * rows));
-        let mut bands: Vec<Band> = rgb
-            .chunks_mut(3 * rows)
-            .zip(zbuf.chunks_mut(rows))
+        let mut unwritten: Vec<Option<&mut [MaybeUninit<u8>]>> = rgb.spare_capacity_mut()[..3 * pixels].chunks_mut(3 * rows).map(Some).collect();
+        let mut bands: Vec<Band> = zbuf
+            .chunks_mut(rows)
             .enumerate()
-            .map(|(i, (rgb, zbuf))| Band {
+            .map(|(i, zbuf)| Band {
                 y0: i * BAND_ROWS,
                 rows: zbuf.len() / width,
                 width,
-                rgb,
+                rgb: &mut [],
                 zbuf,
                 linear: lin.as_mut().and_then(|it| it.next()),
                 depth: dep.as_mut().and_then(|it| it.next()),
@@ -1013,8 +1015,9 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         let mut glass_runs = glass_bands.as_mut().map(|g| g.chunks_mut(per_region));
         let mut regions: Vec<Region> = bands
             .chunks_mut(per_region)
+            .zip(unwritten.chunks_mut(per_region))
             .enumerate()
-            .map(|(r, run)| Region { work: ChunkWork::new(r * per_region, run.len(), width), cleared: vec![false; run.len()], bands: run, glass: glass_runs.as_mut().and_then(|it| it.next()) })
+            .map(|(r, (run, unwritten))| Region { work: ChunkWork::new(r * per_region, run.len(), width), unwritten, bands: run, glass: glass_runs.as_mut().and_then(|it| it.next()) })
             .collect();
         // Per binning job, per region, the job's triangles that may cover the region's rows.
         let mut bins: Vec<Vec<Vec<u32>>> = Vec::new();
@@ -1100,8 +1103,13 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             first_id += n as u32;
             report.push(mesh_report);
         }
-        regions.par_iter_mut().for_each(|r| r.bands.iter_mut().zip(&mut r.cleared).for_each(|(band, cleared)| clear_once(band, cleared, scene.background)));
+        regions.par_iter_mut().for_each(|r| r.bands.iter_mut().zip(r.unwritten.iter_mut()).for_each(|(band, rgb)| clear_once(band, rgb, scene.background)));
     }
+    // SAFETY: the line above cleared every band not cleared before, writing
+    // its colour rows (`Band::clear`), and the bands are the frame's rows:
+    // all 3 * pixels bytes are written. An error returns before, with the
+    // colour left empty.
+    unsafe { rgb.set_len(3 * pixels) };
     // A band may have stopped early on the flag: never return a partial image.
     if cancel.load(Ordering::Relaxed) {
         return Err(Error::Cancelled);

@@ -8,6 +8,7 @@
 use super::setup::Setup;
 use crate::lanes::{Lanes, Mask, Real, LANES, V3};
 use glam::Vec3;
+use std::mem::MaybeUninit;
 
 /// Where in `VertexAttributes` the view depth is; world position is 0..3.
 pub const VIEW_DEPTH: usize = 3;
@@ -35,34 +36,45 @@ pub struct Band<'a> {
     pub colour: Option<&'a mut [f32]>,
 }
 
-/// A `width` x `height` 8-bit RGB buffer cleared to `background`, its
-/// bands of `band_rows` rows on the thread pool's threads. Not `vec![0; n]`
-/// then a fill: for a buffer this size the allocator hands back freed memory
-/// and zeroes it with one thread's memset, a serial pass over the frame
-/// (about 9% of the instructions of a 960-triangle sphere's flat frame at
-/// 1080p, docs/profile.md, fifth round).
-pub fn background_rgb(width: usize, height: usize, band_rows: usize, background: Vec3) -> Vec<u8> {
-    use rayon::prelude::*;
-    let n = 3 * width * height;
-    let row: Vec<u8> = background.to_array().map(quantise).into_iter().cycle().take(3 * width).collect();
-    let mut rgb = Vec::with_capacity(n);
-    rgb.spare_capacity_mut()[..n].par_chunks_mut(3 * width * band_rows).for_each(|band| {
-        for r in band.chunks_exact_mut(3 * width) {
-            for (out, &v) in r.iter_mut().zip(&row) {
-                out.write(v);
-            }
-        }
-    });
-    // SAFETY: the loop wrote all n bytes: every band is whole rows of 3 * width.
-    unsafe { rgb.set_len(n) };
-    rgb
+/// Rows of `width` pixels, each `px`, written over `rows` (not written
+/// before; whole rows), and handed back as the bytes they now are. The first
+/// row is built by doubling copies of its first pixel, the others copied
+/// from it: a loop a byte over a cycle of three did not vectorise.
+fn write_rows(rows: &mut [MaybeUninit<u8>], px: [u8; 3], width: usize) -> &mut [u8] {
+    let row = 3 * width;
+    assert!(row > 0 && rows.len() % row == 0, "a band's colour is whole rows");
+    let (first, rest) = rows.split_at_mut(row);
+    for (o, v) in first.iter_mut().zip(px) {
+        o.write(v);
+    }
+    let mut done = 3;
+    while done < row {
+        let n = done.min(row - done);
+        first.copy_within(..n, done);
+        done += n;
+    }
+    for r in rest.chunks_exact_mut(row) {
+        r.copy_from_slice(first);
+    }
+    // SAFETY: every byte is written: the first row's first pixel, the rest of
+    // that row as copies of what was written, and the other rows (whole rows,
+    // asserted above) as copies of the first.
+    unsafe { &mut *(rows as *mut [MaybeUninit<u8>] as *mut [u8]) }
 }
 
-impl Band<'_> {
-    /// Clear to the background (all but the colour, which `background_rgb`
-    /// makes cleared): the far depth 1, and `inf` view depth. The other
-    /// buffers arrive zeroed, so a black background costs them nothing.
-    pub fn clear(&mut self, background: Vec3) {
+impl<'a> Band<'a> {
+    /// Clear to the background: the colour rows `rgb`, not written until
+    /// now, which the band then holds; the far depth 1, and `inf` view
+    /// depth. The other buffers arrive zeroed, so a black background costs
+    /// them nothing. The colour is written here, on the core that is about
+    /// to draw the band and while its depth rows are cleared, not for the
+    /// whole frame ahead of the walks: a frame's colour no longer leaves
+    /// the cache once as the background and comes back to be drawn over
+    /// (docs/profile.md, twentieth round). Not `vec![0; n]` then a fill
+    /// either: for a buffer this size the allocator hands back freed memory
+    /// and zeroes it with one thread's memset, a serial pass over the frame
+    /// (docs/profile.md, fifth round).
+    pub fn clear(&mut self, rgb: &'a mut [MaybeUninit<u8>], background: Vec3) {
         fn fill<T: Copy + PartialEq + Default>(buf: &mut [T], px: [T; 3], width: usize) {
             if px == [T::default(); 3] {
                 return;
@@ -72,6 +84,7 @@ impl Band<'_> {
                 r.copy_from_slice(&row);
             }
         }
+        self.rgb = write_rows(rgb, background.to_array().map(quantise), self.width);
         self.zbuf.fill(1.0);
         if let Some(l) = self.linear.as_deref_mut() {
             fill(l, background.to_array(), self.width);
@@ -553,6 +566,28 @@ fn step<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mut Band, queue
         }
         if let (Some(c), Some((_, _, clamped))) = (band.colour.as_deref_mut(), shaded) {
             c[3 * i..3 * i + 3].copy_from_slice(&clamped.lane(k).to_array());
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clear_writes_the_background_to_every_pixel_of_the_band() {
+        // Widths for which the first row's doubling copies end on a whole
+        // copy (1, 2, 64) and on part of one (7); 3 rows, so that two are
+        // copies of the first. Bytes compared exactly.
+        for width in [1, 2, 7, 64] {
+            let rows = 3;
+            let mut rgb = vec![MaybeUninit::<u8>::uninit(); 3 * width * rows];
+            let mut zbuf = vec![0.0f32; width * rows];
+            let mut band = Band { y0: 0, rows, width, rgb: &mut [], zbuf: &mut zbuf, linear: None, depth: None, ids: None, bary: None, colour: None };
+            band.clear(&mut rgb, Vec3::new(1.0, 0.5, 0.0));
+            assert_eq!(band.rgb.len(), 3 * width * rows);
+            assert!(band.rgb.chunks(3).all(|p| p == [255, 128, 0]), "width {width}: {:?}", band.rgb);
+            assert!(band.zbuf.iter().all(|&z| z == 1.0));
         }
     }
 }
