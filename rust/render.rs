@@ -245,8 +245,10 @@ impl ChunkWork {
         self.flat.clear();
     }
 
-    fn new(band0: usize, bands: usize, width: usize) -> ChunkWork {
-        let coarse = CoarseDepth::new(bands, width);
+    /// For bands of `rows` rows each, from band `band0`, `width` pixels wide.
+    fn new(band0: usize, rows: impl ExactSizeIterator<Item = usize>, width: usize) -> ChunkWork {
+        let bands = rows.len();
+        let coarse = CoarseDepth::new(rows, width);
         ChunkWork { tris: Vec::with_capacity(CHUNK), band0, bins: vec![Vec::new(); bands], drawn: [0; 3], bounds: Vec::new(), flat: Vec::new(), coarse, occluded: 0 }
     }
 
@@ -308,10 +310,9 @@ impl ChunkWork {
             for b in bins {
                 self.bins[b].push(i);
                 if coarse {
-                    // The piece's rows within band b, as bits from its first row.
+                    // The piece's rows within band b, from the band's first.
                     let y0 = (self.band0 + b) * BAND_ROWS;
-                    let (lo, hi) = (row0.max(y0) - y0, row1.min(y0 + BAND_ROWS - 1) - y0);
-                    self.coarse.touch(b, first, last, ((2u32 << hi) - (1u32 << lo)) as u16);
+                    self.coarse.touch(b, first, last, row0.max(y0) - y0, row1.min(y0 + BAND_ROWS - 1) - y0);
                 }
             }
         }
@@ -1017,7 +1018,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             .chunks_mut(per_region)
             .zip(unwritten.chunks_mut(per_region))
             .enumerate()
-            .map(|(r, (run, unwritten))| Region { work: ChunkWork::new(r * per_region, run.len(), width), unwritten, bands: run, glass: glass_runs.as_mut().and_then(|it| it.next()) })
+            .map(|(r, (run, unwritten))| Region { work: ChunkWork::new(r * per_region, run.iter().map(|b| b.rows), width), unwritten, bands: run, glass: glass_runs.as_mut().and_then(|it| it.next()) })
             .collect();
         // Per binning job, per region, the job's triangles that may cover the region's rows.
         let mut bins: Vec<Vec<Vec<u32>>> = Vec::new();
@@ -1451,7 +1452,8 @@ mod tests {
         let ctx = ShadeContext { materials: &materials, lights: &lights, model: SpecularModel::Blinn, viewer: Viewer::Infinite(Vec3::Z), two_sided: false };
         let posed = pose(mesh, &Transform::IDENTITY).unwrap();
         let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: ShadingMode::Flat, planes, settings: &settings, overridden: true, first_id: 0, cull, occlusion: false, large: false };
-        let mut work = ChunkWork::new(0, (h as usize).div_ceil(BAND_ROWS), w as usize);
+        let rows = (0..(h as usize).div_ceil(BAND_ROWS)).map(|b| BAND_ROWS.min(h as usize - b * BAND_ROWS));
+        let mut work = ChunkWork::new(0, rows, w as usize);
         for f in 0..mesh.indices.len() {
             asm.triangle(f, &mut work);
         }

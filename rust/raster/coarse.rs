@@ -55,7 +55,9 @@ pub struct CoarseDepth {
     /// from the cache, was most of the update's cost (docs/profile.md,
     /// nineteenth round). Every row starts at the cleared depth buffer's 1,
     /// which no depth it holds exceeds (a fragment passes only where it is
-    /// nearer than what the buffer holds).
+    /// nearer than what the buffer holds); rows past a band's last (the
+    /// frame's last band may be shorter) at -inf, which bounds nothing, so
+    /// that a tile's bound is the farthest of all `MAX_ROWS`.
     row_far: Vec<f32>,
     /// Per tile, the rows a triangle set up since the last update may
     /// write (bit r: row r of its band); and those tiles, in the order first marked.
@@ -64,17 +66,32 @@ pub struct CoarseDepth {
 }
 
 impl CoarseDepth {
-    /// Nothing known yet: every tile +inf, which hides nothing.
-    pub fn new(bands: usize, width: usize) -> CoarseDepth {
+    /// Nothing known yet of bands of `rows` rows each, `width` pixels wide:
+    /// every tile +inf, which hides nothing.
+    pub fn new(rows: impl ExactSizeIterator<Item = usize>, width: usize) -> CoarseDepth {
         let tiles_per_band = width.div_ceil(TILE);
-        let tiles = bands * tiles_per_band;
-        CoarseDepth { tiles_per_band, far: vec![f32::INFINITY; tiles], row_far: vec![CLEARED; tiles * MAX_ROWS], dirty: vec![0; tiles], written: Vec::new() }
+        let tiles = rows.len() * tiles_per_band;
+        // A fill, then the rows past a short band's last: built a value at a
+        // time, the bounds took 4.5% of the instructions of a frame that
+        // has no use for them (the 306,176-triangle sphere's, in Gouraud).
+        let mut row_far = vec![CLEARED; tiles * MAX_ROWS];
+        for (band, n) in rows.enumerate() {
+            debug_assert!(n <= MAX_ROWS, "a band of {n} rows");
+            if n < MAX_ROWS {
+                for tile in row_far[band * tiles_per_band * MAX_ROWS..][..tiles_per_band * MAX_ROWS].chunks_exact_mut(MAX_ROWS) {
+                    tile[n..].fill(f32::NEG_INFINITY);
+                }
+            }
+        }
+        CoarseDepth { tiles_per_band, far: vec![f32::INFINITY; tiles], row_far, dirty: vec![0; tiles], written: Vec::new() }
     }
 
     /// Note that a triangle set up for band `band` may write its columns
-    /// `first..=last` in the rows of that band set in `rows`.
+    /// `first..=last` in rows `top..=bottom` of that band (from its first).
     #[inline(always)]
-    pub fn touch(&mut self, band: usize, first: usize, last: usize, rows: u16) {
+    pub fn touch(&mut self, band: usize, first: usize, last: usize, top: usize, bottom: usize) {
+        debug_assert!(top <= bottom && bottom < MAX_ROWS);
+        let rows = ((2u32 << bottom) - (1u32 << top)) as u16;
         let row = band * self.tiles_per_band;
         for t in row + first / TILE..=row + last / TILE {
             if self.dirty[t] == 0 {
@@ -92,7 +109,6 @@ impl CoarseDepth {
             let t = t as usize;
             let (band, tile) = (&bands[t / self.tiles_per_band], t % self.tiles_per_band);
             let (c0, width) = (tile * TILE, band.width);
-            debug_assert!(band.rows <= MAX_ROWS);
             let row_far: &mut [f32; MAX_ROWS] = (&mut self.row_far[t * MAX_ROWS..][..MAX_ROWS]).try_into().expect("a tile's rows");
             // A loop over the set bits, not a filtered range (left out of line).
             let mut rows = self.dirty[t] as u32;
@@ -106,8 +122,7 @@ impl CoarseDepth {
                     Err(_) => z.iter().fold(f32::NEG_INFINITY, |m, &z| more(m, z)),
                 };
             }
-            // Rows past the band's last keep the cleared depth, which bounds none of its own.
-            self.far[t] = if band.rows == MAX_ROWS { farthest(row_far) } else { row_far[..band.rows].iter().fold(f32::NEG_INFINITY, |m, &z| more(m, z)) };
+            self.far[t] = farthest(row_far);
             self.dirty[t] = 0;
         }
         self.written.clear();
@@ -161,14 +176,14 @@ mod tests {
         let (width, rows) = (20, 3);
         let mut rgb = vec![0u8; 6 * width * rows];
         let mut zbuf = vec![1.0f32; 2 * width * rows];
-        let mut coarse = CoarseDepth::new(2, width);
+        let mut coarse = CoarseDepth::new([rows; 2].into_iter(), width);
         assert!(!coarse.hides(0..=1, 0, width - 1, 0.99), "nothing known: nothing hidden");
         // Band 0: columns 8..20 drawn at 0.5, one pixel of tile 1 at 0.7.
         for r in 0..rows {
             zbuf[r * width + 8..(r + 1) * width].fill(0.5);
         }
         zbuf[2 * width + 11] = 0.7;
-        coarse.touch(0, 8, 19, 0b111);
+        coarse.touch(0, 8, 19, 0, 2);
         let update = |coarse: &mut CoarseDepth, rgb: &mut [u8], zbuf: &mut [f32]| {
             let (r0, r1) = rgb.split_at_mut(3 * width * rows);
             let (z0, z1) = zbuf.split_at_mut(width * rows);
@@ -189,10 +204,11 @@ mod tests {
         update(&mut coarse, &mut rgb, &mut zbuf);
         assert!(!coarse.hides(0..=0, 8, 15, 0.6));
         // Only the rows marked are read again: the others keep their older, farther bound.
-        coarse.touch(0, 10, 12, 0b010);
+        coarse.touch(0, 10, 12, 1, 1);
         update(&mut coarse, &mut rgb, &mut zbuf);
         assert!(coarse.hides(0..=0, 8, 15, 0.7) && !coarse.hides(0..=0, 8, 15, 0.69), "rows 0 and 2 still bound by 0.5 and 0.7");
-        coarse.touch(0, 10, 12, 0b101);
+        coarse.touch(0, 10, 12, 0, 0);
+        coarse.touch(0, 10, 12, 2, 2);
         update(&mut coarse, &mut rgb, &mut zbuf);
         assert!(coarse.hides(0..=0, 8, 15, 0.25) && !coarse.hides(0..=0, 16, 19, 0.3));
         // A tile first written in one row: its other rows are not read (here
@@ -200,7 +216,7 @@ mod tests {
         let band1 = width * rows;
         zbuf[band1..].fill(0.5);
         zbuf[band1..band1 + 8].fill(0.125);
-        coarse.touch(1, 0, 7, 0b001);
+        coarse.touch(1, 0, 7, 0, 0);
         update(&mut coarse, &mut rgb, &mut zbuf);
         assert!(coarse.hides(1..=1, 0, 7, 1.0) && !coarse.hides(1..=1, 0, 7, 0.99), "rows 1 and 2 of band 1 unread: bound by 1");
     }
