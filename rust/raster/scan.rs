@@ -39,7 +39,7 @@ pub struct Band<'a> {
 /// Rows of `width` pixels, each `px`, written over `rows` (not written
 /// before; whole rows), and handed back as the bytes they now are. The first
 /// row is built by doubling copies of its first pixel, the others copied
-/// from it: a loop a byte over a cycle of three did not vectorise.
+/// from it: bulk copies, with no row of the background allocated.
 fn write_rows(rows: &mut [MaybeUninit<u8>], px: [u8; 3], width: usize) -> &mut [u8] {
     let row = 3 * width;
     assert!(row > 0 && rows.len() % row == 0, "a band's colour is whole rows");
