@@ -36,17 +36,15 @@ pub struct Band<'a> {
     pub colour: Option<&'a mut [f32]>,
 }
 
-/// Rows of `width` pixels, each `px`, written over `rows` (not written
-/// before; whole rows), and handed back as the bytes they now are. The first
-/// row is built by doubling copies of its first pixel, the others copied
-/// from it: bulk copies, with no row of the background allocated.
-fn write_rows(rows: &mut [MaybeUninit<u8>], px: [u8; 3], width: usize) -> &mut [u8] {
+/// Rows of `width` pixels of three channels, each `px`, over all of `rows`
+/// (whole rows). The first row is built by doubling copies of its first
+/// pixel, the others copied from it: bulk copies, with no row of the
+/// background allocated.
+fn fill_rows<T: Copy>(rows: &mut [T], px: [T; 3], width: usize) {
     let row = 3 * width;
-    assert!(row > 0 && rows.len() % row == 0, "a band's colour is whole rows");
+    assert!(row > 0 && rows.len() % row == 0, "a band's buffer is whole rows");
     let (first, rest) = rows.split_at_mut(row);
-    for (o, v) in first.iter_mut().zip(px) {
-        o.write(v);
-    }
+    first[..3].copy_from_slice(&px);
     let mut done = 3;
     while done < row {
         let n = done.min(row - done);
@@ -56,9 +54,14 @@ fn write_rows(rows: &mut [MaybeUninit<u8>], px: [u8; 3], width: usize) -> &mut [
     for r in rest.chunks_exact_mut(row) {
         r.copy_from_slice(first);
     }
-    // SAFETY: every byte is written: the first row's first pixel, the rest of
-    // that row as copies of what was written, and the other rows (whole rows,
-    // asserted above) as copies of the first.
+}
+
+/// `fill_rows` over colour bytes not written before, handed back as the
+/// bytes they now are.
+fn write_rows(rows: &mut [MaybeUninit<u8>], px: [u8; 3], width: usize) -> &mut [u8] {
+    fill_rows(rows, px.map(MaybeUninit::new), width);
+    // SAFETY: `fill_rows` wrote every element (it asserts whole rows, and
+    // writes each row whole).
     unsafe { &mut *(rows as *mut [MaybeUninit<u8>] as *mut [u8]) }
 }
 
@@ -76,12 +79,8 @@ impl<'a> Band<'a> {
     /// (docs/profile.md, fifth round).
     pub fn clear(&mut self, rgb: &'a mut [MaybeUninit<u8>], background: Vec3) {
         fn fill<T: Copy + PartialEq + Default>(buf: &mut [T], px: [T; 3], width: usize) {
-            if px == [T::default(); 3] {
-                return;
-            }
-            let row: Vec<T> = px.iter().copied().cycle().take(3 * width).collect();
-            for r in buf.chunks_exact_mut(3 * width) {
-                r.copy_from_slice(&row);
+            if px != [T::default(); 3] {
+                fill_rows(buf, px, width);
             }
         }
         self.rgb = write_rows(rgb, background.to_array().map(quantise), self.width);
@@ -583,11 +582,16 @@ mod tests {
             let rows = 3;
             let mut rgb = vec![MaybeUninit::<u8>::uninit(); 3 * width * rows];
             let mut zbuf = vec![0.0f32; width * rows];
-            let mut band = Band { y0: 0, rows, width, rgb: &mut [], zbuf: &mut zbuf, linear: None, depth: None, ids: None, bary: None, colour: None };
-            band.clear(&mut rgb, Vec3::new(1.0, 0.5, 0.0));
+            // The float outputs by the same rows' fill: the linear colour as
+            // given (unclamped), the clamped colour clamped.
+            let (mut linear, mut colour) = (vec![0.0f32; 3 * width * rows], vec![0.0f32; 3 * width * rows]);
+            let mut band = Band { y0: 0, rows, width, rgb: &mut [], zbuf: &mut zbuf, linear: Some(&mut linear), depth: None, ids: None, bary: None, colour: Some(&mut colour) };
+            band.clear(&mut rgb, Vec3::new(1.5, 0.5, 0.0));
             assert_eq!(band.rgb.len(), 3 * width * rows);
             assert!(band.rgb.chunks(3).all(|p| p == [255, 128, 0]), "width {width}: {:?}", band.rgb);
             assert!(band.zbuf.iter().all(|&z| z == 1.0));
+            assert!(linear.chunks(3).all(|p| p == [1.5, 0.5, 0.0]), "width {width}: {linear:?}");
+            assert!(colour.chunks(3).all(|p| p == [1.0, 0.5, 0.0]), "width {width}: {colour:?}");
         }
     }
 }
