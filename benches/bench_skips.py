@@ -28,9 +28,10 @@ noise; each ratio is the median of the per-round ratios, with their range):
    radius of one another, so that the per-pixel work is the same) against 8
    copies of one of them (nothing culled in either: ~1).
 4. Two-sided lighting off against on, in Gouraud (the vertex stage lights
-   each vertex once instead of twice) and in Phong (back faces drawn before
-   the front faces hide them are lit fully when on, by ambient light only
-   when off).
+   each vertex once instead of twice, where back faces are drawn: on an open
+   mesh; a closed mesh's are culled, and its backs lit in neither: ~1) and in
+   Phong (back faces drawn before the front faces hide them are lit fully
+   when on, by ambient light only when off).
 5. ``shading="auto"`` against ``"phong"``, ``"gouraud"`` and ``"flat"`` on the
    20,224-triangle sphere with p = 100 and on the Stanford bunny (when
    ``../shared/models`` has it), 1920x1080.
@@ -230,20 +231,24 @@ class Bench:
         )
 
     def two_sided(self) -> None:
-        mesh = Mesh.uv_sphere(1.0, *self.big)
-        camera = Camera.fit(mesh, aspect=self.w / self.h)
-        scene = one_mesh(mesh, Material(kd=(0.7, 0.5, 0.3), ks=0.5, shininess=32.0), [key_light(camera)])
-        for shading, expect in (
-            ("gouraud", "saving: the vertex stage lights each vertex once, not twice"),
-            ("phong", "saving where back faces are shaded before being hidden: lit fully when on, ambient only when off"),
+        closed = Mesh.uv_sphere(1.0, *self.big)
+        # The sphere less its last tenth of triangles (a cap): open, so that its back faces are drawn.
+        opened = Mesh(closed.positions, closed.indices[: closed.num_triangles * 9 // 10])
+        camera = Camera.fit(closed, aspect=self.w / self.h)
+        material = Material(kd=(0.7, 0.5, 0.3), ks=0.5, shininess=32.0)
+        for shading, mesh, what, expect in (
+            ("gouraud", opened, "open", "saving: the vertex stage lights each vertex once, not twice"),
+            ("gouraud", closed, "closed", "≈ 1: a closed mesh's back faces are culled, and its vertices' backs lit in neither"),
+            ("phong", closed, "closed", "saving where back faces are shaded before being hidden: lit fully when on, ambient only when off"),
         ):
+            scene = one_mesh(mesh, material, [key_light(camera)])
             configs = [
                 ("two-sided off", self.render(scene, camera, shading=shading, two_sided=False)),
                 ("two-sided on", self.render(scene, camera, shading=shading, two_sided=True)),
             ]
             self.group(
-                f"4. back colours only with two-sided lighting ({shading})",
-                f"{shading}, {self.w}x{self.h}, uv_sphere(1, {self.big[0]}, {self.big[1]}), one point light",
+                f"4. back colours only with two-sided lighting ({shading}, {what} mesh)",
+                f"{shading}, {self.w}x{self.h}, uv_sphere(1, {self.big[0]}, {self.big[1]}){' less its last tenth of triangles' if mesh is opened else ''}, one point light",
                 configs,
                 [(0, 1, expect)],
             )

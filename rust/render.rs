@@ -330,6 +330,7 @@ impl ChunkWork {
 }
 
 /// What assembling one mesh's triangles reads.
+#[derive(Clone, Copy)]
 struct Assembly<'a> {
     mesh: &'a Mesh,
     /// Its vertices in world space.
@@ -1044,20 +1045,26 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             let materials = item_materials(item, &default_material);
             let ctx = ShadeContext { materials, lights: &lights, model: settings.specular, viewer, two_sided: settings.two_sided };
             let overridden = item.material.is_some();
-            let mut verts = vertex::transform(&posed.positions, &view, &proj, &planes, settings.width, settings.height, isa);
-            // Gouraud lights every vertex once; auto lights only the corners of
-            // the triangles it draws in Gouraud (usually far fewer), at setup.
-            if settings.shading == ShadingMode::Gouraud {
-                vertex::light_vertices(&mut verts, &posed.positions, &posed.normals, mesh.colours.as_deref(), &mesh.indices, &ctx, (!overridden).then_some(&mesh.material_ids[..]), isa);
-            }
             mesh_report.hidden_back_faces_culled = !settings.cull_back_faces && hidden_back_faces(mesh, &posed, materials, camera);
             let cull = settings.cull_back_faces || mesh_report.hidden_back_faces_culled;
+            let mut verts = vertex::transform(&posed.positions, &view, &proj, &planes, settings.width, settings.height, isa);
             let glass = materials.iter().any(|m| m.glass.is_some());
-            let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: settings.shading, planes, settings, overridden, first_id, cull, occlusion: coarse && !glass && !cull, large: mesh.indices.len() >= LARGE_MESH };
+            // The assembly but for its vertices: binning reads them as
+            // transformed, setup as lit (Gouraud lights them between).
+            let unlit = Vertices::default();
+            let assembly = Assembly { mesh, posed: &posed, verts: &unlit, ctx: &ctx, mode: settings.shading, planes, settings, overridden, first_id, cull, occlusion: coarse && !glass && !cull, large: mesh.indices.len() >= LARGE_MESH };
+            let gouraud = settings.shading == ShadingMode::Gouraud;
+            // Where back faces are culled, Gouraud lights only the vertices
+            // of triangles that binning keeps: half a closed mesh's vertices
+            // lie on its back faces alone. Marked by binning, so not where
+            // a single region takes every triangle unbinned.
+            let mark = gouraud && cull && regions_len > 1;
+            let used: Vec<AtomicBool> = if mark { (0..posed.positions.len()).map(|_| AtomicBool::new(false)).collect() } else { Vec::new() };
             let n = mesh.indices.len();
             // Bin the triangles to the regions their rows fall in; a single
             // region takes every triangle, unbinned (`prepare` culls).
             let region_rows = (per_region * BAND_ROWS) as i64;
+            let asm = Assembly { verts: &verts, ..assembly };
             bins.resize_with(n.div_ceil(BIN_JOB), Vec::new);
             bins.par_iter_mut().enumerate().for_each(|(j, job)| {
                 job.resize_with(regions_len, Vec::new);
@@ -1075,9 +1082,21 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                         for r in first / region_rows..=last / region_rows {
                             job[r as usize].push(f as u32);
                         }
+                        if mark {
+                            asm.corner_indices(f).into_iter().for_each(|i| used[i].store(true, Ordering::Relaxed));
+                        }
                     }
                 }
             });
+            // Gouraud lights every vertex once (`mark`: those used); auto
+            // lights only the corners of the triangles it draws in Gouraud
+            // (usually far fewer), at setup. The backs only where back faces
+            // are drawn, lit from behind.
+            if gouraud {
+                let (back, ids) = (ctx.two_sided && !cull, (!overridden).then_some(&mesh.material_ids[..]));
+                vertex::light_vertices(&mut verts, &posed.positions, &posed.normals, mesh.colours.as_deref(), &mesh.indices, &ctx, ids, back, mark.then_some(&used[..]), isa);
+            }
+            let asm = Assembly { verts: &verts, ..assembly };
             let jobs = &bins[..];
             let pass = Pass { ctx: &ctx, background: scene.background, dry_run: settings.dry_run, glass: glass.then_some(first_glass), isa, cancel };
             regions.par_iter_mut().enumerate().for_each(|(r, region)| draw_region(&asm, region, jobs.iter().map(|job| &job[r][..]), &pass));

@@ -8,6 +8,7 @@ use crate::shade::{LitPoint, ShadeContext};
 use glam::{DMat4, DVec4, Vec3};
 use rayon::prelude::*;
 use std::mem::MaybeUninit;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 
 #[derive(Default)]
@@ -115,8 +116,13 @@ fn transform_run_avx2(space: &Space, positions: &[Vec3], out: Out) {
 /// whose normal falls back to the face normal) are lit per corner at setup.
 /// `positions` and `normals` are the posed mesh's (world space); `tints`
 /// its vertex colours, where it has them; `material_ids` each triangle's
-/// material, None where every triangle has material 0.
-pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], tints: Option<&[Vec3]>, indices: &[[u32; 3]], ctx: &ShadeContext, material_ids: Option<&[u32]>, isa: Isa) {
+/// material, None where every triangle has material 0. `back`: light each
+/// vertex's back as well (two-sided lighting where back faces are drawn);
+/// otherwise the back colour is the front's, and no pixel reads it.
+/// `used`: where given, only the vertices marked in it are lit (the others'
+/// colours are left zero, for no triangle drawn reads them).
+#[allow(clippy::too_many_arguments)]
+pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], tints: Option<&[Vec3]>, indices: &[[u32; 3]], ctx: &ShadeContext, material_ids: Option<&[u32]>, back: bool, used: Option<&[AtomicBool]>, isa: Isa) {
     // Into the spare arrays `transform` left (cleared) in `vs`.
     let mut material = std::mem::take(&mut vs.colour_material);
     let uniform = match material_ids {
@@ -138,12 +144,18 @@ pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], t
             }
         }
     }
+    // A vertex that no triangle drawn uses is lit as one that no triangle
+    // uses: not at all. A pass of its own: as a test in `light_run`'s
+    // `point`, it left `point` out of line, a call a vertex.
+    if let Some(used) = used {
+        material.iter_mut().zip(used).filter(|(_, u)| !u.load(Ordering::Relaxed)).for_each(|(m, _)| *m = u32::MAX);
+    }
     // Lit in parallel runs, each `LANES` vertices of one material at a time (`light_all`).
     let n = positions.len();
     let run = if n >= PARALLEL_MIN { RUN } else { n.max(1) };
     let mut colours = std::mem::take(&mut vs.colours);
     colours.resize(n, (Vec3::ZERO, Vec3::ZERO));
-    let lit = Lit { positions, normals, tints, material: &material, ctx };
+    let lit = Lit { positions, normals, tints, material: &material, ctx, back };
     colours.par_chunks_mut(run).enumerate().for_each(|(r, out)| on_isa!(isa, light_run_avx2(&lit, r * run, out), light_run(&lit, r * run, out)));
     vs.colours = colours;
     vs.colour_material = material;
@@ -154,12 +166,15 @@ struct Lit<'a> {
     positions: &'a [Vec3],
     normals: &'a [Vec3],
     tints: Option<&'a [Vec3]>,
-    /// Each vertex's material, `u32::MAX` where no triangle of one uses it.
+    /// Each vertex's material, `u32::MAX` where no triangle of one uses it
+    /// (or, given `used`, no triangle drawn).
     material: &'a [u32],
     ctx: &'a ShadeContext<'a>,
+    /// Light the back too (`light_vertices`).
+    back: bool,
 }
 
-/// Light vertices `first..` into `out` (front, and back where two-sided).
+/// Light vertices `first..` into `out` (front, and back where `lit.back`).
 #[inline(always)]
 fn light_run(lit: &Lit, first: usize, out: &mut [(Vec3, Vec3)]) {
     let point = |k: usize, flip: f32| {
@@ -169,7 +184,7 @@ fn light_run(lit: &Lit, first: usize, out: &mut [(Vec3, Vec3)]) {
     };
     let tinted = lit.tints.is_some();
     lit.ctx.light_all(out.len(), tinted, |k| point(k, 1.0), |k, c| out[k] = (c, c));
-    if lit.ctx.two_sided {
+    if lit.back {
         lit.ctx.light_all(out.len(), tinted, |k| point(k, -1.0), |k, c| out[k].1 = c);
     }
 }
@@ -216,14 +231,26 @@ mod tests {
             out
         };
         for tinted in [false, true] {
-            let run = |isa| {
+            let run = |isa, back, used: Option<&[AtomicBool]>| {
                 let mut vs = transform(&mesh.positions, &view, &proj, &planes, w, h, isa);
-                light_vertices(&mut vs, &mesh.positions, &mesh.normals, tinted.then_some(&tints[..]), &mesh.indices, &ctx, None, isa);
+                light_vertices(&mut vs, &mesh.positions, &mesh.normals, tinted.then_some(&tints[..]), &mesh.indices, &ctx, None, back, used, isa);
                 let b = bits(&vs);
-                assert!(vs.window.iter().any(Option::is_some) && vs.colours.iter().any(|(f, b)| f != b), "the torus is on screen and lit on both sides");
-                b
+                assert!(vs.window.iter().any(Option::is_some), "the torus is on screen");
+                (b, vs.colours)
             };
-            assert_eq!(run(Isa::Baseline), run(Isa::detect()), "tinted {tinted}");
+            let (both, lit) = run(Isa::Baseline, true, None);
+            assert!(lit.iter().any(|(f, b)| f != b), "tinted {tinted}: lit on both sides");
+            assert_eq!(both, run(Isa::detect(), true, None).0, "tinted {tinted}");
+            // Without the back (back faces culled), and only the vertices
+            // marked (every third): the same fronts there, each back the
+            // front's, and the others not lit.
+            let used: Vec<AtomicBool> = (0..n).map(|i| AtomicBool::new(i % 3 == 0)).collect();
+            let (_, front) = run(Isa::detect(), false, Some(&used));
+            let bits = |c: Vec3| c.to_array().map(f32::to_bits);
+            for (i, ((f, b), (f2, _))) in front.iter().zip(&lit).enumerate() {
+                let expect = if i % 3 == 0 { *f2 } else { Vec3::ZERO };
+                assert!(bits(*f) == bits(expect) && bits(*b) == bits(expect), "tinted {tinted}: vertex {i}");
+            }
         }
     }
 }
