@@ -860,8 +860,9 @@ def test_thread_count_does_not_change_the_image():
     floor = Mesh.plane(8.0, 8)
     scene.add(Mesh(floor.positions - np.float32([0, 0.9, 0]), floor.indices))
     camera = Camera((0.0, 2.0, 6.0), (0.0, -0.2, 0.0), fov=45.0, near=0.5, far=30.0)
-    # Two-sided too: at two threads Gouraud lights only the closed meshes'
-    # vertices that binning keeps, and their fronts alone; at one, every vertex.
+    # Two-sided too: at two threads Gouraud lights only the vertices of the
+    # closed meshes' triangles that binning keeps, at one every vertex; at
+    # both, a closed mesh's vertices on their front alone.
     for mode, two_sided in [(m, t) for m in ("flat", "gouraud", "phong") for t in (False, True)]:
         one = scene.render(camera, 160, 120, shading=mode, threads=1, linear=True, depth=True, two_sided=two_sided)
         two = scene.render(camera, 160, 120, shading=mode, threads=2, linear=True, depth=True, two_sided=two_sided)
