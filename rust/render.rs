@@ -2,10 +2,11 @@
 //! once per mesh; triangles are binned, by the rows they can cover, to
 //! regions (runs of horizontal screen bands), one job each; a region's job
 //! sets up its triangles a chunk at a time and walks each of its bands over
-//! them, in submission order. The thread that sets a triangle up draws it
-//! (no set-up triangle crosses between cores), a triangle spanning regions is
-//! set up in each, and the image is the same bit for bit whatever the
-//! thread count.
+//! them, in drawing order (meshes in scene order; a mesh's triangles in its
+//! order, its front faces before its back faces where those are drawn). The
+//! thread that sets a triangle up draws it (no set-up triangle crosses
+//! between cores), a triangle spanning regions is set up in each, and the
+//! image is the same bit for bit whatever the thread count.
 
 use crate::camera::Camera;
 use crate::clip::{clip_triangle, outside_frustum, ClipPlanes, ClipVertex, MAX_CLIPPED};
@@ -22,7 +23,7 @@ use crate::outputs;
 use crate::normals::face_normal;
 use crate::raster::coarse::{self, CoarseDepth};
 use crate::raster::scan::{scan_triangle, Band, Deferred, SpanShader};
-use crate::raster::setup::{prepare, rows_between, rows_covered, to_window, y_extent, Coverage, Prepared, WindowVertex, ATTRIBUTES};
+use crate::raster::setup::{polygon_area2, prepare, rows_between, rows_covered, to_window, y_extent, Coverage, Prepared, WindowVertex, ATTRIBUTES};
 use crate::refraction::Glass;
 use crate::supersample;
 use crate::shade::{self, Corners, FlatShader, LitPoint, GouraudShader, PhongShader, ShadeContext, ShadingMode, TexturedShader, Triangle};
@@ -452,12 +453,13 @@ impl Assembly<'_> {
         if self.posed.mirror { [i0 as usize, i2 as usize, i1 as usize] } else { [i0 as usize, i1 as usize, i2 as usize] }
     }
 
-    /// The rows triangle `f` can cover, to bin it by before it is set up; None
-    /// where it covers none. Inside every clip plane, `prepare`'s own tests
-    /// of them; crossing one, the rows of its clipped polygon, which hold its
-    /// pieces' rows.
+    /// The rows triangle `f` can cover, to bin it by before it is set up, and
+    /// whether it is front-facing (what `fronts_first` orders by); None where
+    /// it covers none. Inside every clip plane, `prepare`'s own tests of
+    /// them; crossing one, the rows of its clipped polygon, which hold its
+    /// pieces' rows, and the polygon's facing (`polygon_area2`).
     #[inline(always)]
-    fn rows(&self, f: usize) -> Option<(i64, i64)> {
+    fn rows(&self, f: usize) -> Option<(i64, i64, bool)> {
         let idx = self.corner_indices(f);
         let (w, h) = (self.settings.width as f64, self.settings.height as i32);
         let window = &self.verts.window;
@@ -475,7 +477,8 @@ impl Assembly<'_> {
             *out = to_window(v.clip, w, h as f64);
         }
         let (ymin, ymax) = y_extent(&win[..n]);
-        (n >= 3).then(|| rows_between(ymin, ymax, h)).flatten()
+        let rows = (n >= 3).then(|| rows_between(ymin, ymax, h)).flatten()?;
+        Some((rows.0, rows.1, polygon_area2(&win[..n]) < 0))
     }
 
     /// Triangle `f` as shading sees it; None where it has zero area (SPEC.md:
@@ -675,7 +678,7 @@ fn prefetch_line(p: *const u8) {
     };
 }
 
-/// Each triangle binned to band `bi`, in submission order, until `cancel` is
+/// Each triangle binned to band `bi`, in drawing order, until `cancel` is
 /// set (looked at every `CANCEL_EVERY` triangles). An iterator of its own,
 /// not a callback or a chain of adapters (whose `next` LLVM left out of
 /// line), so that the whole walk stays inside `scan_band_avx2` and is
@@ -890,7 +893,7 @@ struct Pass<'p> {
 }
 
 /// Draw region `region`'s triangles, binned to it as `bins` (each binning
-/// job's list for the region, in submission order): set up a chunk at a
+/// job's list for the region, in drawing order): set up a chunk at a
 /// time, each of its bands walked over the chunk with the span loop
 /// compiled for `isa`, and the transparent layers after.
 fn draw_region<'f>(asm: &Assembly, region: &mut Region, bins: impl Iterator<Item = &'f [u32]>, pass: &Pass) {
@@ -927,8 +930,10 @@ fn draw_region<'f>(asm: &Assembly, region: &mut Region, bins: impl Iterator<Item
 /// its bounding sphere lies wholly beyond the near plane, so that every
 /// pixel's ray starts outside it and meets a front face before any back face.
 /// Half a closed mesh's triangles then skip set-up and the depth test.
-/// Pixels where a back face and the front face over it tie in depth, at a
-/// silhouette, may show the front face where the back one won the tie.
+/// A back face drawn would lose an exact tie with the front face over it
+/// (front faces are drawn first); one whose depth rounds nearer than the
+/// front face's, at a silhouette, may win a pixel that culling gives to the
+/// front face.
 fn hidden_back_faces(mesh: &Mesh, posed: &Posed, materials: &[Material], camera: &Camera) -> bool {
     let (centre, radius) = posed.sphere;
     let depth = -(camera.view() * centre.as_dvec3().extend(1.0)).z;
@@ -1062,16 +1067,27 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             let mark = gouraud && cull && regions_len > 1;
             let used: Vec<AtomicBool> = if mark { (0..posed.positions.len()).map(|_| AtomicBool::new(false)).collect() } else { Vec::new() };
             let n = mesh.indices.len();
+            // Where back faces are drawn, a mesh's front faces are drawn
+            // before its back faces, each in mesh order. A back face then
+            // meets the depth that the front faces over it have written, and
+            // the coarse depth drops it unseen (the bunny at 1080p: 31,941 of
+            // the 68,688 triangles on screen, against 25,530 in mesh order);
+            // and a back face that ties in depth with the front face over it
+            // loses the tie, as where back faces are culled. Binning puts the
+            // back faces in lists of their own, after the front faces'.
+            let fronts_first = !cull;
+            let lists = if fronts_first { 2 } else { 1 };
             // Bin the triangles to the regions their rows fall in; a single
-            // region takes every triangle, unbinned (`prepare` culls).
+            // region takes every triangle, unbinned (`prepare` culls), but
+            // for that order.
             let region_rows = (per_region * BAND_ROWS) as i64;
             let asm = Assembly { verts: &verts, ..assembly };
             bins.resize_with(n.div_ceil(BIN_JOB), Vec::new);
             bins.par_iter_mut().enumerate().for_each(|(j, job)| {
-                job.resize_with(regions_len, Vec::new);
+                job.resize_with(lists * regions_len, Vec::new);
                 job.iter_mut().for_each(Vec::clear);
                 let faces = j * BIN_JOB..((j + 1) * BIN_JOB).min(n);
-                if regions_len == 1 {
+                if regions_len == 1 && !fronts_first {
                     job[0].extend(faces.map(|f| f as u32));
                     return;
                 }
@@ -1079,9 +1095,10 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                     if f + CORNERS_AHEAD < n {
                         asm.prefetch_corners(f + CORNERS_AHEAD, false);
                     }
-                    if let Some((first, last)) = asm.rows(f) {
+                    if let Some((first, last, front)) = asm.rows(f) {
+                        let list = if front || !fronts_first { 0 } else { regions_len };
                         for r in first / region_rows..=last / region_rows {
-                            job[r as usize].push(f as u32);
+                            job[list + r as usize].push(f as u32);
                         }
                         if mark {
                             asm.corner_indices(f).into_iter().for_each(|i| used[i].store(true, Ordering::Relaxed));
@@ -1100,7 +1117,9 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             let asm = Assembly { verts: &verts, ..assembly };
             let jobs = &bins[..];
             let pass = Pass { ctx: &ctx, background: scene.background, dry_run: settings.dry_run, glass: glass.then_some(first_glass), isa, cancel };
-            regions.par_iter_mut().enumerate().for_each(|(r, region)| draw_region(&asm, region, jobs.iter().map(|job| &job[r][..]), &pass));
+            // Region r's lists: each job's front faces (or all its faces), then each job's back faces.
+            let region_bins = |r: usize| (0..lists).flat_map(move |l| jobs.iter().map(move |job| &job[l * regions_len + r][..]));
+            regions.par_iter_mut().enumerate().for_each(|(r, region)| draw_region(&asm, region, region_bins(r), &pass));
             if cancel.load(Ordering::Relaxed) {
                 return Err(Error::Cancelled);
             }
@@ -1405,6 +1424,13 @@ mod tests {
                     p.push(Vec3::new(68.0 * next() - 34.0, 18.0 * next() - 9.0, z));
                     n.push(Vec3::new(next() - 0.5, next() - 0.5, 1.0).normalize());
                 }
+                // Wound to face the camera, so that the far one is drawn first
+                // (a mesh's back faces are drawn after its front faces).
+                let k = p.len() - 3;
+                if (p[k + 1] - p[k]).cross(p[k + 2] - p[k]).z < 0.0 {
+                    p.swap(k + 1, k + 2);
+                    n.swap(k + 1, k + 2);
+                }
             }
             let (both, far, near) = (draw(&p, &n), draw(&p[..3], &n[..3]), draw(&p[3..], &n[3..]));
             let (ids, far_ids) = (both.ids.as_ref().unwrap(), far.ids.as_ref().unwrap());
@@ -1421,6 +1447,44 @@ mod tests {
         }
         // The near triangle drew over the far one at many pixels.
         assert!(near_over_far > 2000 && checked > near_over_far, "{near_over_far} of {checked}");
+    }
+
+    #[test]
+    fn a_meshs_front_faces_are_drawn_before_its_back_faces() {
+        // A square card at z = 0 modelled twice, once each way round (the
+        // layer facing -z along the other diagonal), at the same positions:
+        // seen along the z axis, every fragment of one layer ties exactly
+        // with the other's. Front faces are drawn first, so the layer facing
+        // the eye wins every tie (tolerance 0: every covered pixel), whichever
+        // layer comes first in the mesh, from either side, at any thread
+        // count, with the coarse depth and without it (error bounds on). The
+        // card 2 across lies inside every clip plane; 2e5 across, the guard
+        // band clips it, and it faces as its clipped polygon does.
+        for half in [1.0f32, 1e5] {
+            let corners = [Vec3::new(-half, -half, 0.0), Vec3::new(half, -half, 0.0), Vec3::new(half, half, 0.0), Vec3::new(-half, half, 0.0)];
+            let (plus, minus) = ([[0, 1, 2], [0, 2, 3]], [[4, 7, 5], [5, 7, 6]]);
+            for back_first in [false, true] {
+                let faces = if back_first { [minus, plus].concat() } else { [plus, minus].concat() };
+                let mesh = Mesh::new([corners, corners].concat(), faces.clone(), None, None).unwrap();
+                let ids_of = |layer: [[u32; 3]; 2]| -> Vec<i64> { (0..4).filter(|&t| layer.contains(&faces[t])).map(|t| t as i64).collect() };
+                for (z, facing_eye) in [(3.0, ids_of(plus)), (-3.0, ids_of(minus))] {
+                    let cam = camera(DVec3::new(0.0, 0.0, z), DVec3::ZERO, 50.0, 0.5);
+                    for threads in [1, 2, 3] {
+                        for error_bounds in [false, true] {
+                            let s = RenderSettings { ids: true, threads: Some(threads), error_bounds, ..settings(64, 48) };
+                            let f = render(&scene_of(mesh.clone()), &cam, &s, &AtomicBool::new(false)).unwrap();
+                            let what = format!("card {half}, back first {back_first}, eye at z = {z}, {threads} threads, error bounds {error_bounds}");
+                            assert!(!f.report[0].hidden_back_faces_culled, "{what}: the card is open");
+                            let ids = f.ids.unwrap();
+                            let covered = ids.iter().filter(|&&i| i >= 0).count();
+                            assert!(covered > 800, "{what}: {covered} pixels covered");
+                            let lost = ids.iter().filter(|&&i| i >= 0 && !facing_eye.contains(&i)).count();
+                            assert_eq!(lost, 0, "{what}: {lost} of {covered} pixels show the layer facing away");
+                        }
+                    }
+                }
+            }
+        }
     }
 
     #[test]

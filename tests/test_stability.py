@@ -429,6 +429,63 @@ def test_the_same_mesh_twice_first_drawn_wins_everywhere(mode):
     assert np.all(shows(f, RED)[cov])
 
 
+def _card(back_first: bool) -> Mesh:
+    """A square card at z = 0 modelled twice, once each way round: the layer
+    facing +z (counter-clockwise seen from +z) coloured GREEN, the one facing
+    -z RED; ``back_first``: the -z layer comes first in the mesh. The same
+    positions and triangles, each wound the other way, so every fragment of
+    one layer ties exactly with the other's, seen along the z axis (in the
+    reference too, whose float64 depth sums the same terms for both)."""
+    corners = np.float32([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]])
+    plus, minus = [[0, 1, 2], [0, 2, 3]], [[4, 6, 5], [4, 7, 6]]
+    colours = np.array([GREEN] * 4 + [RED] * 4, dtype=np.float32)
+    return Mesh(np.concatenate([corners, corners]), minus + plus if back_first else plus + minus, colors=colours)
+
+
+def _card_frames(draw):
+    """``draw(scene, camera)`` for the card both ways round in the mesh, seen
+    from +z and from -z (on axis), lit by ambient light alone (the colour is
+    the vertex colour exactly), each with the layer it should show."""
+    for back_first in (False, True):
+        scene = Scene(ambient=1.0)
+        scene.add(_card(back_first), Material(kd=0.0, ka=1.0, ks=0.0))
+        for z, colour in ((3.0, GREEN), (-3.0, RED)):
+            camera = Camera((0.0, 0.0, z), (0.0, 0.0, 0.0), fov=50.0, near=0.5, far=20.0)
+            yield f"back first {back_first}, eye at z = {z}", draw(scene, camera), colour
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_a_card_modelled_both_ways_round_shows_its_front_from_either_side(mode):
+    """Where back faces are drawn, a mesh's front faces are drawn before its
+    back faces (docs/pipeline.md 5), so a back face loses every exact tie with
+    the front face over it: the card shows the layer facing the eye at every
+    pixel, whichever layer comes first in the mesh, from either side, with any
+    thread count, and the same image as with back faces culled."""
+    for threads in (1, 2, 3):
+        draw = lambda scene, camera: render(scene, camera, 64, 48, shading=mode, threads=threads)
+        for what, frame, colour in _card_frames(draw):
+            cov = covered(frame)
+            assert frame.report[0]["hidden_back_faces_culled"] is False, "the card is open: its back faces are drawn"
+            assert cov.sum() > 1000, what
+            assert shows(frame, colour)[cov].all(), f"{threads} threads, {what}: {(~shows(frame, colour)[cov]).sum()} pixels show the back layer"
+    # Culling the back faces changes no pixel: nothing else was drawn of them.
+    culled = [f for _, f, _ in _card_frames(lambda s, c: render(s, c, 64, 48, shading=mode, cull_back_faces=True))]
+    drawn = [f for _, f, _ in _card_frames(lambda s, c: render(s, c, 64, 48, shading=mode))]
+    for a, b in zip(culled, drawn):
+        assert_identical(a, b, "culled against drawn")
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_the_reference_draws_a_cards_front_faces_first(reference, mode):
+    """The NumPy reference orders a mesh's faces as the core does: the card of
+    the test above shows the layer facing the eye at every pixel."""
+    draw = lambda scene, camera: reference.render(scene, camera, 64, 48, shading=mode, linear=True, depth=True)
+    for what, frame, colour in _card_frames(draw):
+        cov = np.isfinite(frame.depth)
+        assert cov.sum() > 1000, what
+        assert shows(frame, colour)[cov].all(), f"{what}: {(~shows(frame, colour)[cov]).sum()} pixels show the back layer"
+
+
 def test_coplanar_tilted_meshes_are_deterministic():
     """Two tilted coplanar meshes, triangulated differently: their interpolated
     depths differ in the last float32 bits, so which one shows varies pixel by

@@ -534,6 +534,7 @@ class Triangles:
     view_depth: np.ndarray  # (F, 3)
     clip: np.ndarray  # (F, 3, 4)
     tint: np.ndarray  # (F, 3, 3) corner vertex colours, 1 where the mesh has none
+    mesh: np.ndarray  # (F,) the index of the triangle's mesh in the scene
 
 
 def posed(mesh, model):
@@ -559,7 +560,7 @@ def posed(mesh, model):
 def gather_triangles(scene, view, proj):
     """Every mesh's drawable triangles (non-zero area) with their normals and materials."""
     parts, table = [], []
-    for (mesh, override), model in zip(scene.meshes, scene.transforms):
+    for m, ((mesh, override), model) in enumerate(zip(scene.meshes, scene.transforms)):
         positions, indices, n = posed(mesh, np.asarray(model, dtype=np.float64))
         p = positions.astype(np.float64)[indices]
         face, ok = face_normals(p[:, 0], p[:, 1], p[:, 2])
@@ -575,8 +576,8 @@ def gather_triangles(scene, view, proj):
         v = transform(view, np.concatenate([positions.astype(np.float64), np.ones((len(positions), 1))], axis=1))
         c = transform(proj, v)
         colors = np.ones((len(positions), 3)) if mesh.colors is None else np.asarray(mesh.colors, dtype=np.float64)
-        parts.append((p[ok], n[ok], face[ok], ids[ok], (-v[:, 2])[indices][ok], c[indices][ok], colors[indices][ok]))
-    joined = [np.concatenate([part[i] for part in parts]) for i in range(7)]
+        parts.append((p[ok], n[ok], face[ok], ids[ok], (-v[:, 2])[indices][ok], c[indices][ok], colors[indices][ok], np.full(ok.sum(), m)))
+    joined = [np.concatenate([part[i] for part in parts]) for i in range(8)]
     return Triangles(*joined), table
 
 
@@ -601,7 +602,21 @@ def assemble(tris: Triangles, width, height, cull_back_faces):
         t = np.array([x[0] for x in cut])
         blocks.append((*to_window(c, width, height), np.stack([x[3] for x in cut]), t, 8 * t + np.array([x[1] for x in cut])))
     X, Y, z, inv_w, beta, tri, order = (np.concatenate([b[i] for b in blocks]) for i in range(7))
-    return set_up(X, Y, z, inv_w, beta, tri, order, cull_back_faces)
+    return set_up(X, Y, z, inv_w, beta, tri, drawing_order(tris.mesh, tri, order, signed_area2(X, Y)), cull_back_faces)
+
+
+def drawing_order(mesh, tri, order, area2):
+    """docs/pipeline.md 5: meshes in scene order; within a mesh its front
+    faces, then its back faces, each in mesh order (``order``: 8 per
+    triangle, and its piece). A triangle faces as its clipped polygon does:
+    the sum of its pieces' ``area2``, negative for a front face."""
+    polygon = np.zeros(len(mesh), dtype=np.int64)
+    np.add.at(polygon, tri, area2)
+    count = np.bincount(mesh, minlength=mesh.max(initial=0) + 1)
+    start = np.cumsum(count) - count
+    m = mesh[tri]
+    # Mesh m's triangles t in [start, start + count): fronts at 8 (start + t), backs 8 count later.
+    return order + 8 * (start[m] + (polygon[tri] >= 0) * count[m])
 
 
 def surface(table, material, tint=None):

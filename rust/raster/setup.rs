@@ -432,13 +432,20 @@ pub fn rows_between(ymin: i64, ymax: i64, height: i32) -> Option<(i64, i64)> {
 }
 
 /// The rows a triangle inside every clip plane covers, by `prepare`'s own
-/// tests but for the columns (and a tiny triangle's centres): for binning
-/// it before it is set up.
+/// tests but for the columns (and a tiny triangle's centres), and whether
+/// it is front-facing: for binning it before it is set up.
 #[inline(always)]
-pub fn rows_covered(v: &[WindowVertex; 3], height: i32, cull_back: bool) -> Option<(i64, i64)> {
-    facing(v, cull_back)?;
+pub fn rows_covered(v: &[WindowVertex; 3], height: i32, cull_back: bool) -> Option<(i64, i64, bool)> {
+    let (_, front) = facing(v, cull_back)?;
     let (ymin, ymax) = y_extent(v);
-    rows_between(ymin, ymax, height)
+    rows_between(ymin, ymax, height).map(|(first, last)| (first, last, front))
+}
+
+/// Twice the signed area of a polygon in window space, as `signed_area2`
+/// (negative where it winds counter-clockwise in NDC): the sum of its fan's
+/// triangles', exact in integers.
+pub fn polygon_area2(v: &[WindowVertex]) -> i64 {
+    (1..v.len().saturating_sub(1)).map(|k| signed_area2(&[v[0], v[k], v[k + 1]])).sum()
 }
 
 /// Decide whether a triangle (window vertices, and for a clipped piece each
