@@ -1641,8 +1641,8 @@ mod tests {
                 assert_eq!(dropping.ids, all.ids, "{what}");
                 assert_eq!(bits(&dropping.linear), bits(&all.linear), "{what}");
                 assert_eq!(bits(&dropping.depth), bits(&all.depth), "{what}");
-                // The copies a few ulps nearer win pixels (451 here, 5,866, 5,053 and
-                // 4,079 triangles dropped at one, two and three threads): the test is at the edge.
+                // The copies a few ulps nearer win pixels, and thousands of triangles
+                // are dropped at each thread count: the test is at the edge.
                 let won = dropping.ids.as_ref().unwrap().iter().filter(|&&i| i >= 0 && nearer[i as usize]).count();
                 assert!(won > 200, "{what}: the nearer copies drew {won} pixels");
             }
