@@ -140,6 +140,27 @@ impl Lanes {
     pub fn lane(self, k: usize) -> f32 {
         self.to_array()[k]
     }
+    /// `self`, as a value the optimiser cannot trace to where it came
+    /// from. A buffer's lanes, blended with new ones and stored back whole,
+    /// are otherwise compiled to a masked store (`vmaskmovps`), which AMD's
+    /// cores run as microcode: perf put a fifth of the span walk's time on
+    /// the depth buffer's (docs/profile.md, twenty-second round).
+    #[inline(always)]
+    pub fn opaque(self) -> Lanes {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::__m128;
+            // SAFETY: 32 bytes as two halves (SSE2 is part of x86-64); the
+            // asm is empty: it leaves both registers as they are.
+            unsafe {
+                let [mut low, mut high] = std::mem::transmute::<F32s, [__m128; 2]>(self.0);
+                std::arch::asm!("/* {0} {1} */", inout(xmm_reg) low, inout(xmm_reg) high, options(pure, nomem, nostack, preserves_flags));
+                Lanes(std::mem::transmute::<[__m128; 2], F32s>([low, high]))
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        self
+    }
 }
 
 impl Mask {

@@ -520,10 +520,11 @@ fn step<T: Shaded, S: SpanShader<T>>(tri: &T, shader: &S, band: &mut Band, queue
     }
     // Depth written as one vector store where the buffer holds a whole step
     // (the other lanes keep their values): a later step's vector load
-    // over these pixels then never waits on eight narrow stores.
+    // over these pixels then never waits on eight narrow stores. The kept
+    // lanes `opaque`: not a masked store.
     match band.zbuf.get_mut(i..i + LANES) {
         Some(out) => {
-            let kept = Lanes::from_fn(|k| out[k]);
+            let kept = Lanes::from_fn(|k| out[k]).opaque();
             out.copy_from_slice(&Lanes::select(pass, z, kept).to_array());
         }
         None => set_lanes(passed).for_each(|k| band.zbuf[i + k] = z.lane(k)),
