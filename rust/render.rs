@@ -1070,11 +1070,12 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             // Where back faces are drawn, a mesh's front faces are drawn
             // before its back faces, each in mesh order. A back face then
             // meets the depth that the front faces over it have written, and
-            // the coarse depth drops it unseen (the bunny at 1080p: 31,941 of
-            // the 68,688 triangles on screen, against 25,530 in mesh order);
-            // and a back face that ties in depth with the front face over it
-            // loses the tie, as where back faces are culled. Binning puts the
-            // back faces in lists of their own, after the front faces'.
+            // the coarse depth drops it unseen (the bunny at 1080p, two
+            // threads: 32,160 of the 68,688 triangles on screen, against
+            // 25,530 in mesh order); and a back face that ties in depth with
+            // the front face over it loses the tie, as where back faces are
+            // culled. Binning puts the back faces in lists of their own,
+            // after the front faces'.
             let fronts_first = !cull;
             let lists = if fronts_first { 2 } else { 1 };
             // Bin the triangles to the regions their rows fall in; a single
