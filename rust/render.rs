@@ -1079,8 +1079,8 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             let fronts_first = !cull;
             let lists = if fronts_first { 2 } else { 1 };
             // Bin the triangles to the regions their rows fall in; a single
-            // region takes every triangle, unbinned (`prepare` culls), but
-            // for that order.
+            // region takes every triangle unbinned (`prepare` culls), unless
+            // front faces go first.
             let region_rows = (per_region * BAND_ROWS) as i64;
             let asm = Assembly { verts: &verts, ..assembly };
             bins.resize_with(n.div_ceil(BIN_JOB), Vec::new);
