@@ -525,7 +525,9 @@ def rasterise(pc: Pieces, width, height):
 
 @dataclass
 class Triangles:
-    """All meshes' triangles, in drawing order, as shading reads them."""
+    """All meshes' triangles, meshes in scene order and each mesh's in its
+    order (``drawing_order`` draws a mesh's front faces first), as shading
+    reads them."""
 
     p: np.ndarray  # (F, 3, 3) corner positions
     n: np.ndarray  # (F, 3, 3) corner normals, the face normal where the vertex has none
