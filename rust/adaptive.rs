@@ -214,8 +214,8 @@ pub fn error_bounds(ctx: &ShadeContext, t: &Corners, front: bool) -> ErrorBounds
         return ErrorBounds::UNKNOWN;
     }
     let flip = if front || !ctx.two_sided { 1.0 } else { -1.0 };
-    let face = t.face_normal.as_dvec3() * flip;
-    let normals = [0, 1, 2].map(|k| if t.normals[k] == Vec3::ZERO { face } else { t.normals[k].as_dvec3() * flip });
+    let face = t.face_normal().as_dvec3() * flip;
+    let normals = [0, 1, 2].map(|k| if t.normal(k) == Vec3::ZERO { face } else { t.normal(k).as_dvec3() * flip });
     let p = t.positions.map(|p| p.as_dvec3());
     let centre = (p[0] + p[1] + p[2]) / 3.0;
     let radius = p.iter().map(|v| (*v - centre).length()).fold(0.0, f64::max);

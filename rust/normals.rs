@@ -11,10 +11,26 @@ use std::collections::HashMap;
 /// Unit geometric normal of a counter-clockwise triangle, or None where it
 /// has zero area (computed in f64 so that tiny but valid triangles survive).
 pub fn face_normal(p0: Vec3, p1: Vec3, p2: Vec3) -> Option<Vec3> {
+    face_cross(p0, p1, p2).map(unit_face)
+}
+
+/// `face_normal` before it is normalised: the cross product `(p1 - p0) x
+/// (p2 - p0)` in f64, None where its length is zero or not finite. Its
+/// squared length decides as the length would (the square root of a
+/// positive finite number is positive and finite), with no square root:
+/// setup tests every triangle, and untextured Gouraud reads few unit normals.
+#[inline(always)]
+pub fn face_cross(p0: Vec3, p1: Vec3, p2: Vec3) -> Option<DVec3> {
     let (a, b, c) = (p0.as_dvec3(), p1.as_dvec3(), p2.as_dvec3());
     let n = (b - a).cross(c - a);
-    let len = n.length();
-    (len > 0.0 && len.is_finite()).then(|| (n / len).as_vec3())
+    let len2 = n.length_squared();
+    (len2 > 0.0 && len2.is_finite()).then_some(n)
+}
+
+/// The unit normal of `face_cross`'s product `n`.
+#[inline(always)]
+pub fn unit_face(n: DVec3) -> Vec3 {
+    (n / n.length()).as_vec3()
 }
 
 /// A normal that shading may use as it is: finite and of unit length, or

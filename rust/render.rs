@@ -20,7 +20,7 @@ use crate::light::{reaches, Light, Material};
 use crate::lighting::{Lights, SpecularModel, Viewer};
 use crate::mesh::Mesh;
 use crate::outputs;
-use crate::normals::face_normal;
+use crate::normals::face_cross;
 use crate::raster::coarse::{self, CoarseDepth};
 use crate::raster::scan::{scan_triangle, Band, Deferred, SpanShader};
 use crate::raster::setup::{polygon_area2, prepare, rows_between, rows_covered, to_window, y_extent, Coverage, Prepared, WindowVertex, ATTRIBUTES};
@@ -436,8 +436,12 @@ impl Assembly<'_> {
             prefetch_item(&verts.window, i);
             if all {
                 prefetch_item(&posed.positions, i);
-                prefetch_item(&posed.normals, i);
-                if !verts.colours.is_empty() {
+                // Where the vertex stage lit the vertices (Gouraud), setup
+                // reads their colours, and a normal only for a corner lit
+                // at setup (`Corners::normal`).
+                if verts.colours.is_empty() {
+                    prefetch_item(&posed.normals, i);
+                } else {
                     prefetch_item(&verts.colours, i);
                     prefetch_item(&verts.colour_material, i);
                 }
@@ -484,20 +488,20 @@ impl Assembly<'_> {
     /// Triangle `f` as shading sees it; None where it has zero area (SPEC.md:
     /// not drawn).
     #[inline(always)]
-    fn corners(&self, f: usize, idx: &[usize; 3]) -> Option<Corners> {
+    fn corners(&self, f: usize, idx: &[usize; 3]) -> Option<Corners<'_>> {
         let (mesh, verts, posed) = (self.mesh, self.verts, self.posed);
         let [i0, i1, i2] = *idx;
         let positions = [posed.positions[i0], posed.positions[i1], posed.positions[i2]];
-        let face = face_normal(positions[0], positions[1], positions[2])?;
+        let face = face_cross(positions[0], positions[1], positions[2])?;
         let material = material_index(mesh, self.overridden, f);
-        // Gouraud's vertex colours, where the vertex stage lit the vertex with this material.
-        let colour = |i: usize| {
-            (!verts.colours.is_empty() && verts.colour_material[i] == material && posed.normals[i] != Vec3::ZERO).then(|| verts.colours[i])
-        };
+        // Gouraud's vertex colours, where the vertex stage lit the vertex
+        // with this material (never one whose normal falls back: `light_vertices`).
+        let colour = |i: usize| (!verts.colours.is_empty() && verts.colour_material[i] == material).then(|| verts.colours[i]);
         Some(Corners {
             positions,
-            normals: [posed.normals[i0], posed.normals[i1], posed.normals[i2]],
-            face_normal: face,
+            normals: &posed.normals,
+            indices: *idx,
+            face,
             material,
             tints: mesh.colours.as_ref().map(|c| [c[i0], c[i1], c[i2]]),
             colours: [colour(i0), colour(i1), colour(i2)],

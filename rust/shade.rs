@@ -6,8 +6,9 @@ use crate::light::Material;
 use crate::lanes::{Lanes, Real, LANES, V3};
 use crate::lighting::{shade, shade_point, Lights, SpecularModel, Viewer};
 use crate::raster::scan::{Pixels, Shaded, SpanShader, GOURAUD_COLOUR, UV};
+use crate::normals::unit_face;
 use crate::raster::setup::Setup;
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ShadingMode {
@@ -131,7 +132,8 @@ pub struct Triangle {
     /// textured flat and Gouraud: `split`'s `a`;
     /// Phong: unit vertex normals, flipped where a back face is lit two-sided.
     pub b: [Vec3; 3],
-    /// The face normal (flipped likewise): Phong's fallback.
+    /// The face normal (flipped likewise): Phong's fallback; zero for
+    /// untextured Gouraud, whose pixels never read it.
     pub face_normal: Vec3,
     pub material: u32,
     /// The mode this triangle is drawn in (never Auto).
@@ -157,12 +159,16 @@ impl Shaded for Triangle {
     }
 }
 
-/// The original triangle as shading sees it.
-pub struct Corners {
+/// The original triangle as shading sees it. Its normals are read where
+/// they are used (`normal`, `face_normal`): an untextured Gouraud triangle
+/// whose corners the vertex stage lit reads neither.
+pub struct Corners<'a> {
     pub positions: [Vec3; 3],
-    /// Vertex normals; `Vec3::ZERO` where the vertex falls back to the face normal.
-    pub normals: [Vec3; 3],
-    pub face_normal: Vec3,
+    /// The posed mesh's vertex normals, and the corners' indices into them.
+    pub normals: &'a [Vec3],
+    pub indices: [usize; 3],
+    /// `normals::face_cross` of the positions: nonzero and finite.
+    pub face: DVec3,
     pub material: u32,
     /// The mesh's vertex colours at the corners, where it has them.
     pub tints: Option<[Vec3; 3]>,
@@ -170,6 +176,20 @@ pub struct Corners {
     /// None for a corner that must be lit here (its normal falls back, or the
     /// vertex was lit with another material).
     pub colours: [Option<(Vec3, Vec3)>; 3],
+}
+
+impl Corners<'_> {
+    /// Corner `k`'s vertex normal; `Vec3::ZERO` where it falls back to the face normal.
+    #[inline(always)]
+    pub fn normal(&self, k: usize) -> Vec3 {
+        self.normals[self.indices[k]]
+    }
+
+    /// The unit face normal.
+    #[inline(always)]
+    pub fn face_normal(&self) -> Vec3 {
+        unit_face(self.face)
+    }
 }
 
 fn clamp01(c: Vec3) -> Vec3 {
@@ -194,33 +214,68 @@ fn split(ctx: &ShadeContext, m: u32, p: Vec3, n: Vec3, tint: Vec3) -> (Vec3, Vec
 #[inline(always)]
 pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool, textured: bool) -> ([Vec3; 3], [Vec3; 3], Vec3) {
     let flip = if front || !ctx.two_sided { 1.0 } else { -1.0 };
-    let face = t.face_normal * flip;
-    let normal = |k: usize| if t.normals[k] == Vec3::ZERO { face } else { t.normals[k] * flip };
+    let face = || t.face_normal() * flip;
     match mode {
         ShadingMode::Flat if textured => {
             let centroid = (t.positions[0] + t.positions[1] + t.positions[2]) / 3.0;
             let tint = t.tints.map_or(Vec3::ONE, |c| (c[0] + c[1] + c[2]) / 3.0);
-            let (e, a) = split(ctx, t.material, centroid, face, tint);
-            ([e; 3], [a; 3], face)
+            let (e, a) = split(ctx, t.material, centroid, face(), tint);
+            ([e; 3], [a; 3], face())
         }
         ShadingMode::Gouraud if textured => {
-            let corner = |k: usize| split(ctx, t.material, t.positions[k], normal(k), t.tints.map_or(Vec3::ONE, |c| c[k]));
-            let c = [corner(0), corner(1), corner(2)];
-            ([c[0].0, c[1].0, c[2].0], [c[0].1, c[1].1, c[2].1], face)
+            let c = [textured_corner(ctx, t, 0, flip), textured_corner(ctx, t, 1, flip), textured_corner(ctx, t, 2, flip)];
+            ([c[0].0, c[1].0, c[2].0], [c[0].1, c[1].1, c[2].1], face())
         }
         // Lit in the setup's batch, from `flat_point`; `flat_inputs` fills these in.
-        ShadingMode::Flat => ([Vec3::ZERO; 3], [Vec3::ZERO; 3], face),
+        ShadingMode::Flat => ([Vec3::ZERO; 3], [Vec3::ZERO; 3], face()),
         ShadingMode::Gouraud => {
-            let colour = |k: usize| match t.colours[k] {
-                Some((f, b)) => if flip > 0.0 { f } else { b },
-                None => ctx.light(t.material, t.positions[k], normal(k), t.tints.map(|c| c[k])),
-            };
-            let c = [colour(0), colour(1), colour(2)];
-            // SPEC.md: each vertex colour is clamped before interpolating, as GL does.
-            ([clamp01(c[0]), clamp01(c[1]), clamp01(c[2])], c, face)
+            let c = [gouraud_colour(ctx, t, 0, flip), gouraud_colour(ctx, t, 1, flip), gouraud_colour(ctx, t, 2, flip)];
+            // SPEC.md: each vertex colour is clamped before interpolating, as GL
+            // does. No pixel of an untextured Gouraud triangle reads its face
+            // normal (`Triangle::face_normal`): it is left zero, and normalised
+            // only for a corner that falls back to it.
+            ([clamp01(c[0]), clamp01(c[1]), clamp01(c[2])], c, Vec3::ZERO)
         }
-        ShadingMode::Phong | ShadingMode::Auto => (t.tints.unwrap_or([Vec3::ZERO; 3]), [normal(0), normal(1), normal(2)], face),
+        ShadingMode::Phong | ShadingMode::Auto => (t.tints.unwrap_or([Vec3::ZERO; 3]), [corner_normal(t, 0, flip), corner_normal(t, 1, flip), corner_normal(t, 2, flip)], face()),
     }
+}
+
+/// Corner `k`'s normal, flipped by `flip` as `inputs` flips it: its vertex
+/// normal, or the face normal where that falls back.
+#[inline(always)]
+fn corner_normal(t: &Corners, k: usize, flip: f32) -> Vec3 {
+    let n = t.normal(k);
+    if n == Vec3::ZERO {
+        t.face_normal() * flip
+    } else {
+        n * flip
+    }
+}
+
+/// Textured Gouraud's `split` at corner `k`. A function, always inlined:
+/// as a closure it was left out of line, compiled for the baseline
+/// instruction set whatever its caller was compiled for.
+#[inline(always)]
+fn textured_corner(ctx: &ShadeContext, t: &Corners, k: usize, flip: f32) -> (Vec3, Vec3) {
+    split(ctx, t.material, t.positions[k], corner_normal(t, k, flip), t.tints.map_or(Vec3::ONE, |c| c[k]))
+}
+
+/// Gouraud's colour at corner `k`: the vertex stage's, front or back by `flip`.
+#[inline(always)]
+fn gouraud_colour(ctx: &ShadeContext, t: &Corners, k: usize, flip: f32) -> Vec3 {
+    match t.colours[k] {
+        Some((front, back)) => if flip > 0.0 { front } else { back },
+        None => light_corner(ctx, t, k, flip),
+    }
+}
+
+/// A corner that the vertex stage did not light (its normal falls back to
+/// the face normal, or its vertex was lit with another material), lit here.
+/// Out of line, being rare: as part of a closure for every corner, it left
+/// that closure out of line, a call a corner.
+#[inline(never)]
+fn light_corner(ctx: &ShadeContext, t: &Corners, k: usize, flip: f32) -> Vec3 {
+    ctx.light(t.material, t.positions[k], corner_normal(t, k, flip), t.tints.map(|c| c[k]))
 }
 
 /// Where flat shading lights an untextured triangle (SPEC.md 'Shading
@@ -231,7 +286,7 @@ pub fn flat_point(ctx: &ShadeContext, t: &Corners, front: bool) -> LitPoint {
     LitPoint {
         material: t.material,
         position: (t.positions[0] + t.positions[1] + t.positions[2]) / 3.0,
-        normal: t.face_normal * flip,
+        normal: t.face_normal() * flip,
         tint: t.tints.map_or(Vec3::ONE, |c| (c[0] + c[1] + c[2]) / 3.0),
     }
 }

@@ -144,11 +144,15 @@ pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], t
             }
         }
     }
-    // A vertex that no triangle drawn uses is lit as one that no triangle
-    // uses: not at all. A pass of its own: as a test in `light_run`'s
-    // `point`, it left `point` out of line, a call a vertex.
-    if let Some(used) = used {
-        material.iter_mut().zip(used).filter(|(_, u)| !u.load(Ordering::Relaxed)).for_each(|(m, _)| *m = u32::MAX);
+    // Neither a vertex whose normal falls back to the face normal (lit per
+    // corner at setup) nor one that no triangle drawn uses (`used`) is lit
+    // here: their material is `u32::MAX`, which setup reads instead of the
+    // normal. A pass of its own: as a test in `light_run`'s `point`, it
+    // left `point` out of line, a call a vertex.
+    for (i, (m, n)) in material.iter_mut().zip(normals).enumerate() {
+        if *n == Vec3::ZERO || used.is_some_and(|u| !u[i].load(Ordering::Relaxed)) {
+            *m = u32::MAX;
+        }
     }
     // Lit in parallel runs, each `LANES` vertices of one material at a time (`light_all`).
     let n = positions.len();
@@ -167,7 +171,7 @@ struct Lit<'a> {
     normals: &'a [Vec3],
     tints: Option<&'a [Vec3]>,
     /// Each vertex's material, `u32::MAX` where no triangle of one uses it
-    /// (or, given `used`, no triangle drawn).
+    /// (or, given `used`, no triangle drawn), or its normal falls back.
     material: &'a [u32],
     ctx: &'a ShadeContext<'a>,
     /// Light the back too (`light_vertices`).
@@ -179,8 +183,8 @@ struct Lit<'a> {
 fn light_run(lit: &Lit, first: usize, out: &mut [(Vec3, Vec3)]) {
     let point = |k: usize, flip: f32| {
         let i = first + k;
-        let (m, n) = (lit.material[i], lit.normals[i]);
-        (m != u32::MAX && n != Vec3::ZERO).then(|| LitPoint { material: m, position: lit.positions[i], normal: n * flip, tint: lit.tints.map_or(Vec3::ONE, |c| c[i]) })
+        let m = lit.material[i];
+        (m != u32::MAX).then(|| LitPoint { material: m, position: lit.positions[i], normal: lit.normals[i] * flip, tint: lit.tints.map_or(Vec3::ONE, |c| c[i]) })
     };
     let tinted = lit.tints.is_some();
     lit.ctx.light_all(out.len(), tinted, |k| point(k, 1.0), |k, c| out[k] = (c, c));
