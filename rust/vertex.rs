@@ -19,7 +19,8 @@ pub struct Vertices {
     pub window: Vec<Option<WindowVertex>>,
     /// Distance along the camera's view axis, `-z_view`.
     pub view_depth: Vec<f64>,
-    /// Gouraud only: (front, back) colour per vertex, and the material it was lit with.
+    /// Gouraud only: (front, back) colour per vertex, and the material it was
+    /// lit with (`u32::MAX` where it was not lit: `light_vertices`).
     pub colours: Vec<(Vec3, Vec3)>,
     pub colour_material: Vec<u32>,
 }
