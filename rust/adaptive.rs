@@ -20,7 +20,7 @@
 
 use crate::light::{Light, LightKind, Material};
 use crate::lighting::{SpecularModel, Viewer};
-use crate::shade::{Corners, ShadeContext, ShadingMode};
+use crate::shade::{corner_normal, Corners, ShadeContext, ShadingMode};
 use glam::{DVec3, Vec3};
 
 /// Per-triangle upper bounds on the error against Phong, in 8-bit levels
@@ -215,7 +215,8 @@ pub fn error_bounds(ctx: &ShadeContext, t: &Corners, front: bool) -> ErrorBounds
     }
     let flip = if front || !ctx.two_sided { 1.0 } else { -1.0 };
     let face = t.face_normal().as_dvec3() * flip;
-    let normals = [0, 1, 2].map(|k| if t.normal(k) == Vec3::ZERO { face } else { t.normal(k).as_dvec3() * flip });
+    // Flipping by ±1 is exact, in f32 or f64: the same normals as shading's.
+    let normals = [0, 1, 2].map(|k| corner_normal(t, k, flip as f32).as_dvec3());
     let p = t.positions.map(|p| p.as_dvec3());
     let centre = (p[0] + p[1] + p[2]) / 3.0;
     let radius = p.iter().map(|v| (*v - centre).length()).fold(0.0, f64::max);

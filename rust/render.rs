@@ -232,8 +232,8 @@ struct ChunkWork {
     /// them: lit together once the chunk is set up, eight at a time.
     flat: Vec<(u32, LitPoint)>,
     /// The region's coarse depth, that setup drops hidden triangles by
-    /// (kept across chunks and meshes), and how many of those counted in
-    /// `drawn` it dropped.
+    /// (kept across chunks and meshes; empty until a mesh first drops
+    /// them, `draw_region`), and how many of those counted in `drawn` it dropped.
     coarse: CoarseDepth,
     occluded: u64,
 }
@@ -246,11 +246,9 @@ impl ChunkWork {
         self.flat.clear();
     }
 
-    /// For bands of `rows` rows each, from band `band0`, `width` pixels wide.
-    fn new(band0: usize, rows: impl ExactSizeIterator<Item = usize>, width: usize) -> ChunkWork {
-        let bands = rows.len();
-        let coarse = CoarseDepth::new(rows, width);
-        ChunkWork { tris: Vec::with_capacity(CHUNK), band0, bins: vec![Vec::new(); bands], drawn: [0; 3], bounds: Vec::new(), flat: Vec::new(), coarse, occluded: 0 }
+    /// For `bands` bands from band `band0`.
+    fn new(band0: usize, bands: usize) -> ChunkWork {
+        ChunkWork { tris: Vec::with_capacity(CHUNK), band0, bins: vec![Vec::new(); bands], drawn: [0; 3], bounds: Vec::new(), flat: Vec::new(), coarse: CoarseDepth::default(), occluded: 0 }
     }
 
     /// The region's bands that `coverage`'s rows fall in, as indices into
@@ -901,6 +899,13 @@ struct Pass<'p> {
 /// time, each of its bands walked over the chunk with the span loop
 /// compiled for `isa`, and the transparent layers after.
 fn draw_region<'f>(asm: &Assembly, region: &mut Region, bins: impl Iterator<Item = &'f [u32]>, pass: &Pass) {
+    // Made here, by the region's thread, when a mesh first drops hidden
+    // triangles: made with the region, serially for every region (a 1 MB
+    // fill at 1080p), it kept one of two threads waiting for 1% of the
+    // bunny's frame (docs/profile.md, twenty-fourth round).
+    if asm.occlusion && region.work.coarse.is_empty() {
+        region.work.coarse = CoarseDepth::new(region.bands.iter().map(|b| b.rows), region.bands[0].width);
+    }
     for faces in bins.flat_map(|b| b.chunks(CHUNK)) {
         if pass.cancel.load(Ordering::Relaxed) {
             return;
@@ -1028,7 +1033,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             .chunks_mut(per_region)
             .zip(unwritten.chunks_mut(per_region))
             .enumerate()
-            .map(|(r, (run, unwritten))| Region { work: ChunkWork::new(r * per_region, run.iter().map(|b| b.rows), width), unwritten, bands: run, glass: glass_runs.as_mut().and_then(|it| it.next()) })
+            .map(|(r, (run, unwritten))| Region { work: ChunkWork::new(r * per_region, run.len()), unwritten, bands: run, glass: glass_runs.as_mut().and_then(|it| it.next()) })
             .collect();
         // Per binning job, per region, the job's triangles that may cover the region's rows.
         let mut bins: Vec<Vec<Vec<u32>>> = Vec::new();
@@ -1124,7 +1129,15 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             let pass = Pass { ctx: &ctx, background: scene.background, dry_run: settings.dry_run, glass: glass.then_some(first_glass), isa, cancel };
             // Region r's lists: each job's front faces (or all its faces), then each job's back faces.
             let region_bins = |r: usize| (0..lists).flat_map(move |l| jobs.iter().map(move |job| &job[l * regions_len + r][..]));
-            regions.par_iter_mut().enumerate().for_each(|(r, region)| draw_region(&asm, region, region_bins(r), &pass));
+            // Regions are drawn largest first (by their triangles), each
+            // taken whole by the next thread free (`par_bridge` hands them
+            // out in order): the last to finish is then a small one. In
+            // index order, rayon's halving of the range gave one of two
+            // threads the bunny's rows below its middle, and the other idled
+            // for a fifth of the frame (docs/profile.md, twenty-fourth round).
+            let mut order: Vec<(usize, &mut Region)> = regions.iter_mut().enumerate().collect();
+            order.sort_by_cached_key(|&(r, _)| std::cmp::Reverse(region_bins(r).map(<[u32]>::len).sum::<usize>()));
+            order.into_iter().par_bridge().for_each(|(r, region)| draw_region(&asm, region, region_bins(r), &pass));
             if cancel.load(Ordering::Relaxed) {
                 return Err(Error::Cancelled);
             }
@@ -1541,8 +1554,7 @@ mod tests {
         let ctx = ShadeContext { materials: &materials, lights: &lights, model: SpecularModel::Blinn, viewer: Viewer::Infinite(Vec3::Z), two_sided: false };
         let posed = pose(mesh, &Transform::IDENTITY).unwrap();
         let asm = Assembly { mesh, posed: &posed, verts: &verts, ctx: &ctx, mode: ShadingMode::Flat, planes, settings: &settings, overridden: true, first_id: 0, cull, occlusion: false, large: false };
-        let rows = (0..(h as usize).div_ceil(BAND_ROWS)).map(|b| BAND_ROWS.min(h as usize - b * BAND_ROWS));
-        let mut work = ChunkWork::new(0, rows, w as usize);
+        let mut work = ChunkWork::new(0, (h as usize).div_ceil(BAND_ROWS));
         for f in 0..mesh.indices.len() {
             asm.triangle(f, &mut work);
         }

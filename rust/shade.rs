@@ -219,8 +219,9 @@ pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool, t
         ShadingMode::Flat if textured => {
             let centroid = (t.positions[0] + t.positions[1] + t.positions[2]) / 3.0;
             let tint = t.tints.map_or(Vec3::ONE, |c| (c[0] + c[1] + c[2]) / 3.0);
-            let (e, a) = split(ctx, t.material, centroid, face(), tint);
-            ([e; 3], [a; 3], face())
+            let n = face();
+            let (e, a) = split(ctx, t.material, centroid, n, tint);
+            ([e; 3], [a; 3], n)
         }
         ShadingMode::Gouraud if textured => {
             let c = [textured_corner(ctx, t, 0, flip), textured_corner(ctx, t, 1, flip), textured_corner(ctx, t, 2, flip)];
@@ -243,7 +244,7 @@ pub fn inputs(mode: ShadingMode, ctx: &ShadeContext, t: &Corners, front: bool, t
 /// Corner `k`'s normal, flipped by `flip` as `inputs` flips it: its vertex
 /// normal, or the face normal where that falls back.
 #[inline(always)]
-fn corner_normal(t: &Corners, k: usize, flip: f32) -> Vec3 {
+pub(crate) fn corner_normal(t: &Corners, k: usize, flip: f32) -> Vec3 {
     let n = t.normal(k);
     if n == Vec3::ZERO {
         t.face_normal() * flip

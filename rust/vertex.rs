@@ -128,7 +128,7 @@ pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], t
     let mut material = std::mem::take(&mut vs.colour_material);
     let uniform = match material_ids {
         None => Some(0),
-        Some(ids) => ids.first().copied().filter(|&m0| ids.iter().all(|&m| m == m0)),
+        Some(ids) => ids.first().copied().filter(|&m0| ids.par_iter().all(|&m| m == m0)),
     };
     if let Some(m) = uniform {
         // One material: every vertex has it, and the walk over the corners
@@ -145,23 +145,15 @@ pub fn light_vertices(vs: &mut Vertices, positions: &[Vec3], normals: &[Vec3], t
             }
         }
     }
-    // Neither a vertex whose normal falls back to the face normal (lit per
-    // corner at setup) nor one that no triangle drawn uses (`used`) is lit
-    // here: their material is `u32::MAX`, which setup reads instead of the
-    // normal. A pass of its own: as a test in `light_run`'s `point`, it
-    // left `point` out of line, a call a vertex.
-    for (i, (m, n)) in material.iter_mut().zip(normals).enumerate() {
-        if *n == Vec3::ZERO || used.is_some_and(|u| !u[i].load(Ordering::Relaxed)) {
-            *m = u32::MAX;
-        }
-    }
-    // Lit in parallel runs, each `LANES` vertices of one material at a time (`light_all`).
+    // Lit in parallel runs, each `LANES` vertices of one material at a time
+    // (`light_all`), each run first marking its vertices that are not lit
+    // here (`light_run`).
     let n = positions.len();
     let run = if n >= PARALLEL_MIN { RUN } else { n.max(1) };
     let mut colours = std::mem::take(&mut vs.colours);
     colours.resize(n, (Vec3::ZERO, Vec3::ZERO));
-    let lit = Lit { positions, normals, tints, material: &material, ctx, back };
-    colours.par_chunks_mut(run).enumerate().for_each(|(r, out)| on_isa!(isa, light_run_avx2(&lit, r * run, out), light_run(&lit, r * run, out)));
+    let lit = Lit { positions, normals, tints, used, ctx, back };
+    colours.par_chunks_mut(run).zip(material.par_chunks_mut(run)).enumerate().for_each(|(r, (out, m))| on_isa!(isa, light_run_avx2(&lit, r * run, out, m), light_run(&lit, r * run, out, m)));
     vs.colours = colours;
     vs.colour_material = material;
 }
@@ -171,20 +163,34 @@ struct Lit<'a> {
     positions: &'a [Vec3],
     normals: &'a [Vec3],
     tints: Option<&'a [Vec3]>,
-    /// Each vertex's material, `u32::MAX` where no triangle of one uses it
-    /// (or, given `used`, no triangle drawn), or its normal falls back.
-    material: &'a [u32],
+    /// Where given, the vertices that a triangle drawn uses.
+    used: Option<&'a [AtomicBool]>,
     ctx: &'a ShadeContext<'a>,
     /// Light the back too (`light_vertices`).
     back: bool,
 }
 
-/// Light vertices `first..` into `out` (front, and back where `lit.back`).
+/// Light vertices `first..` into `out` (front, and back where `lit.back`),
+/// given their materials, `u32::MAX` where no triangle of one uses them.
 #[inline(always)]
-fn light_run(lit: &Lit, first: usize, out: &mut [(Vec3, Vec3)]) {
+fn light_run(lit: &Lit, first: usize, out: &mut [(Vec3, Vec3)], material: &mut [u32]) {
+    // Neither a vertex whose normal falls back to the face normal (lit per
+    // corner at setup) nor one that no triangle drawn uses (`used`) is lit
+    // here: its material becomes `u32::MAX`, which setup reads instead of
+    // the normal. A loop of its own: as a test in `point`, it left `point`
+    // out of line, a call a vertex; and in a serial pass over every vertex
+    // before the runs, it kept one of two threads waiting for 1.5% of the
+    // bunny's Gouraud frame (docs/profile.md, twenty-fourth round).
+    for (k, m) in material.iter_mut().enumerate() {
+        let i = first + k;
+        if lit.normals[i] == Vec3::ZERO || lit.used.is_some_and(|u| !u[i].load(Ordering::Relaxed)) {
+            *m = u32::MAX;
+        }
+    }
+    let material = &*material;
     let point = |k: usize, flip: f32| {
         let i = first + k;
-        let m = lit.material[i];
+        let m = material[k];
         (m != u32::MAX).then(|| LitPoint { material: m, position: lit.positions[i], normal: lit.normals[i] * flip, tint: lit.tints.map_or(Vec3::ONE, |c| c[i]) })
     };
     let tinted = lit.tints.is_some();
@@ -197,8 +203,8 @@ fn light_run(lit: &Lit, first: usize, out: &mut [(Vec3, Vec3)]) {
 /// `light_run` compiled for AVX2: the lighting's lanes in 256-bit registers.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn light_run_avx2(lit: &Lit, first: usize, out: &mut [(Vec3, Vec3)]) {
-    light_run(lit, first, out)
+fn light_run_avx2(lit: &Lit, first: usize, out: &mut [(Vec3, Vec3)], material: &mut [u32]) {
+    light_run(lit, first, out, material)
 }
 
 #[cfg(test)]

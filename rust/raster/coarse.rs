@@ -43,8 +43,8 @@ fn farthest<const N: usize>(z: &[f32; N]) -> f32 {
     m[0]
 }
 
-/// The coarse depth of a run of bands (a region's).
-#[derive(Debug)]
+/// The coarse depth of a run of bands (a region's); empty (`default`) until made.
+#[derive(Debug, Default)]
 pub struct CoarseDepth {
     tiles_per_band: usize,
     /// Per band, per tile: a depth at or beyond every pixel's in the depth buffer.
@@ -84,6 +84,11 @@ impl CoarseDepth {
             }
         }
         CoarseDepth { tiles_per_band, far: vec![f32::INFINITY; tiles], row_far, dirty: vec![0; tiles], written: Vec::new() }
+    }
+
+    /// Not made yet (`default`).
+    pub fn is_empty(&self) -> bool {
+        self.far.is_empty()
     }
 
     /// Note that a triangle set up for band `band` may write its columns
