@@ -901,8 +901,8 @@ struct Pass<'p> {
 fn draw_region<'f>(asm: &Assembly, region: &mut Region, bins: impl Iterator<Item = &'f [u32]>, pass: &Pass) {
     // Made here, by the region's thread, when a mesh first drops hidden
     // triangles: made with the region, serially for every region (a 1 MB
-    // fill at 1080p), it kept one of two threads waiting for 1% of the
-    // bunny's frame (docs/profile.md, twenty-fourth round).
+    // fill at 1080p), it kept one of two threads waiting for about 0.12 ms
+    // of the bunny's frame (docs/profile.md, twenty-fourth round).
     if asm.occlusion && region.work.coarse.is_empty() {
         region.work.coarse = CoarseDepth::new(region.bands.iter().map(|b| b.rows), region.bands[0].width);
     }
@@ -1133,8 +1133,9 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             // taken whole by the next thread free (`par_bridge` hands them
             // out in order): the last to finish is then a small one. In
             // index order, rayon's halving of the range gave one of two
-            // threads the bunny's rows below its middle, and the other idled
-            // for a fifth of the frame (docs/profile.md, twenty-fourth round).
+            // threads the lower four of eight regions, with 57% of the bunny's
+            // triangles seen at 1080p, and the other idled for about a fifth
+            // of the frame (docs/profile.md, twenty-fourth round).
             let mut order: Vec<(usize, &mut Region)> = regions.iter_mut().enumerate().collect();
             order.sort_by_cached_key(|&(r, _)| std::cmp::Reverse(region_bins(r).map(<[u32]>::len).sum::<usize>()));
             order.into_iter().par_bridge().for_each(|(r, region)| draw_region(&asm, region, region_bins(r), &pass));

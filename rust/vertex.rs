@@ -179,8 +179,8 @@ fn light_run(lit: &Lit, first: usize, out: &mut [(Vec3, Vec3)], material: &mut [
     // here: its material becomes `u32::MAX`, which setup reads instead of
     // the normal. A loop of its own: as a test in `point`, it left `point`
     // out of line, a call a vertex; and in a serial pass over every vertex
-    // before the runs, it kept one of two threads waiting for 1.5% of the
-    // bunny's Gouraud frame (docs/profile.md, twenty-fourth round).
+    // before the runs, it kept one of two threads waiting for about 0.3 ms
+    // of the bunny's Gouraud frame (docs/profile.md, twenty-fourth round).
     for (k, m) in material.iter_mut().enumerate() {
         let i = first + k;
         if lit.normals[i] == Vec3::ZERO || lit.used.is_some_and(|u| !u[i].load(Ordering::Relaxed)) {
