@@ -52,8 +52,12 @@ const CHUNK: usize = 1024;
 /// Regions per thread: enough jobs for the pool to balance unequal regions;
 /// more would set up more triangles twice.
 const REGIONS_PER_THREAD: usize = 4;
-/// Triangles per binning job.
-const BIN_JOB: usize = 16384;
+/// Triangles per binning job: a mesh's triangles over `BIN_JOBS_PER_THREAD`
+/// jobs for each thread, within these bounds. In jobs of 16,384 alone, one
+/// of two threads binned 16,384 of the 20,224-triangle sphere's triangles
+/// and the other 3,840, then waited (docs/profile.md, twenty-fifth round).
+const BIN_JOB: std::ops::RangeInclusive<usize> = 2048..=16384;
+const BIN_JOBS_PER_THREAD: usize = 4;
 
 /// A mesh placed in a scene (an instance): the shared mesh, a material that
 /// overrides its own, and its model transform (transform.rs).
@@ -236,6 +240,9 @@ struct ChunkWork {
     /// them, `draw_region`), and how many of those counted in `drawn` it dropped.
     coarse: CoarseDepth,
     occluded: u64,
+    /// The triangles of the chunk being drawn, gathered from the region's
+    /// lists (`draw_region`; kept for its capacity).
+    faces: Vec<u32>,
 }
 
 impl ChunkWork {
@@ -248,7 +255,7 @@ impl ChunkWork {
 
     /// For `bands` bands from band `band0`.
     fn new(band0: usize, bands: usize) -> ChunkWork {
-        ChunkWork { tris: Vec::with_capacity(CHUNK), band0, bins: vec![Vec::new(); bands], drawn: [0; 3], bounds: Vec::new(), flat: Vec::new(), coarse: CoarseDepth::default(), occluded: 0 }
+        ChunkWork { tris: Vec::with_capacity(CHUNK), band0, bins: vec![Vec::new(); bands], drawn: [0; 3], bounds: Vec::new(), flat: Vec::new(), coarse: CoarseDepth::default(), occluded: 0, faces: Vec::with_capacity(CHUNK) }
     }
 
     /// The region's bands that `coverage`'s rows fall in, as indices into
@@ -894,11 +901,16 @@ struct Pass<'p> {
     cancel: &'p AtomicBool,
 }
 
-/// Draw region `region`'s triangles, binned to it as `bins` (each binning
-/// job's list for the region, in drawing order): set up a chunk at a
-/// time, each of its bands walked over the chunk with the span loop
-/// compiled for `isa`, and the transparent layers after.
-fn draw_region<'f>(asm: &Assembly, region: &mut Region, bins: impl Iterator<Item = &'f [u32]>, pass: &Pass) {
+/// Draw region `region`'s triangles, binned to it as `groups` (the front
+/// faces, then the back faces where they are drawn apart; in each, every
+/// binning job's list for the region, in drawing order), `CHUNK` at a time
+/// (`draw_chunk`). A chunk runs on across the lists' ends: a list's
+/// remainder as a chunk of its own would start each band's walk once more
+/// for a few triangles. It ends with its group, so that the coarse depth
+/// holds every front face before a back face is set up: with chunks across
+/// the two, the coarse depth dropped 31,973 of the bunny's triangles at
+/// 1080p and two threads, against 32,261 (docs/profile.md, twenty-fifth round).
+fn draw_region<'f, L: Iterator<Item = &'f [u32]>>(asm: &Assembly, region: &mut Region, groups: impl Iterator<Item = L>, pass: &Pass) {
     // Made here, by the region's thread, when a mesh first drops hidden
     // triangles: made with the region, serially for every region (a 1 MB
     // fill at 1080p), it kept one of two threads waiting for about 0.12 ms
@@ -906,31 +918,60 @@ fn draw_region<'f>(asm: &Assembly, region: &mut Region, bins: impl Iterator<Item
     if asm.occlusion && region.work.coarse.is_empty() {
         region.work.coarse = CoarseDepth::new(region.bands.iter().map(|b| b.rows), region.bands[0].width);
     }
-    for faces in bins.flat_map(|b| b.chunks(CHUNK)) {
-        if pass.cancel.load(Ordering::Relaxed) {
-            return;
-        }
-        set_up_chunk(asm, faces, &mut region.work, pass.isa);
-        let chunk = std::slice::from_ref(&region.work);
-        if !pass.dry_run {
-            // Only the bands the chunk touches: a walk's start costs more than an empty bin's test.
-            for k in (0..region.bands.len()).filter(|&k| !region.work.bins[k].is_empty()) {
-                let band = &mut region.bands[k];
-                clear_once(band, &mut region.unwritten[k], pass.background);
-                on_isa!(pass.isa, scan_band_avx2(k, band, chunk, pass.ctx, pass.cancel), scan_band::<false>(k, band, chunk, pass.ctx, pass.cancel));
+    let mut faces = std::mem::take(&mut region.work.faces);
+    faces.clear();
+    'groups: for group in groups {
+        for mut list in group {
+            while !list.is_empty() {
+                let (now, rest) = list.split_at((CHUNK - faces.len()).min(list.len()));
+                faces.extend_from_slice(now);
+                list = rest;
+                if faces.len() == CHUNK {
+                    if !draw_chunk(asm, region, &faces, pass) {
+                        break 'groups;
+                    }
+                    faces.clear();
+                }
             }
         }
-        if let (Some(first_glass), Some(layers)) = (pass.glass, region.glass.as_deref_mut()) {
-            for (k, (back, front)) in layers.iter_mut().enumerate() {
-                walk_transparent(k, back, front, chunk, first_glass, pass.cancel);
+        if !faces.is_empty() {
+            if !draw_chunk(asm, region, &faces, pass) {
+                break;
             }
-        }
-        if asm.occlusion && !pass.dry_run {
-            // The tiles the chunk wrote, now that the walks are done with it.
-            let coarse = &mut region.work.coarse;
-            on_isa!(pass.isa, coarse.update_avx2(region.bands), coarse.update(region.bands));
+            faces.clear();
         }
     }
+    region.work.faces = faces;
+}
+
+/// Set up triangles `faces` of the region, walk each band they touch with
+/// the span loop compiled for `isa`, then the transparent layers; false,
+/// drawing nothing, once the render is cancelled.
+fn draw_chunk(asm: &Assembly, region: &mut Region, faces: &[u32], pass: &Pass) -> bool {
+    if pass.cancel.load(Ordering::Relaxed) {
+        return false;
+    }
+    set_up_chunk(asm, faces, &mut region.work, pass.isa);
+    let chunk = std::slice::from_ref(&region.work);
+    if !pass.dry_run {
+        // Only the bands the chunk touches: a walk's start costs more than an empty bin's test.
+        for k in (0..region.bands.len()).filter(|&k| !region.work.bins[k].is_empty()) {
+            let band = &mut region.bands[k];
+            clear_once(band, &mut region.unwritten[k], pass.background);
+            on_isa!(pass.isa, scan_band_avx2(k, band, chunk, pass.ctx, pass.cancel), scan_band::<false>(k, band, chunk, pass.ctx, pass.cancel));
+        }
+    }
+    if let (Some(first_glass), Some(layers)) = (pass.glass, region.glass.as_deref_mut()) {
+        for (k, (back, front)) in layers.iter_mut().enumerate() {
+            walk_transparent(k, back, front, chunk, first_glass, pass.cancel);
+        }
+    }
+    if asm.occlusion && !pass.dry_run {
+        // The tiles the chunk wrote, now that the walks are done with it.
+        let coarse = &mut region.work.coarse;
+        on_isa!(pass.isa, coarse.update_avx2(region.bands), coarse.update(region.bands));
+    }
+    true
 }
 
 /// Whether none of an item's back faces can be seen, so that culling them
@@ -1092,11 +1133,12 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             // front faces go first.
             let region_rows = (per_region * BAND_ROWS) as i64;
             let asm = Assembly { verts: &verts, ..assembly };
-            bins.resize_with(n.div_ceil(BIN_JOB), Vec::new);
+            let bin_job = n.div_ceil(BIN_JOBS_PER_THREAD * threads).clamp(*BIN_JOB.start(), *BIN_JOB.end());
+            bins.resize_with(n.div_ceil(bin_job), Vec::new);
             bins.par_iter_mut().enumerate().for_each(|(j, job)| {
                 job.resize_with(lists * regions_len, Vec::new);
                 job.iter_mut().for_each(Vec::clear);
-                let faces = j * BIN_JOB..((j + 1) * BIN_JOB).min(n);
+                let faces = j * bin_job..((j + 1) * bin_job).min(n);
                 if regions_len == 1 && !fronts_first {
                     job[0].extend(faces.map(|f| f as u32));
                     return;
@@ -1127,8 +1169,8 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             let asm = Assembly { verts: &verts, ..assembly };
             let jobs = &bins[..];
             let pass = Pass { ctx: &ctx, background: scene.background, dry_run: settings.dry_run, glass: glass.then_some(first_glass), isa, cancel };
-            // Region r's lists: each job's front faces (or all its faces), then each job's back faces.
-            let region_bins = |r: usize| (0..lists).flat_map(move |l| jobs.iter().map(move |job| &job[l * regions_len + r][..]));
+            // Region r's groups of lists: each job's front faces (or all its faces), then each job's back faces.
+            let region_groups = |r: usize| (0..lists).map(move |l| jobs.iter().map(move |job| &job[l * regions_len + r][..]));
             // Regions are drawn largest first (by their triangles), each
             // taken whole by the next thread free (`par_bridge` hands them
             // out in order): the last to finish is then a small one. In
@@ -1137,8 +1179,8 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             // triangles seen at 1080p, and the other idled for about a fifth
             // of the frame (docs/profile.md, twenty-fourth round).
             let mut order: Vec<(usize, &mut Region)> = regions.iter_mut().enumerate().collect();
-            order.sort_by_cached_key(|&(r, _)| std::cmp::Reverse(region_bins(r).map(<[u32]>::len).sum::<usize>()));
-            order.into_iter().par_bridge().for_each(|(r, region)| draw_region(&asm, region, region_bins(r), &pass));
+            order.sort_by_cached_key(|&(r, _)| std::cmp::Reverse(region_groups(r).flatten().map(<[u32]>::len).sum::<usize>()));
+            order.into_iter().par_bridge().for_each(|(r, region)| draw_region(&asm, region, region_groups(r), &pass));
             if cancel.load(Ordering::Relaxed) {
                 return Err(Error::Cancelled);
             }
