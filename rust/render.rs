@@ -33,6 +33,7 @@ use crate::vertex::{self, Vertices};
 use glam::{DVec3, DVec4, Vec3};
 use rayon::prelude::*;
 use std::mem::MaybeUninit;
+use std::ops::Range;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
@@ -878,13 +879,21 @@ struct Region<'r, 'b> {
     /// before its first walk, while its rows are written on the core that
     /// draws them and stay in its cache for the walk; those no triangle
     /// touched, after the last mesh.
-    unwritten: &'r mut [Option<&'b mut [MaybeUninit<u8>]>],
+    unwritten: &'r mut [Option<Unwritten<'b>>],
+    /// Per band, the columns its triangles may write depths in
+    /// (`usize::MAX..0` while none): all that the next render of this
+    /// size need clear (`SpareDepth`).
+    depth_cols: Vec<Range<usize>>,
 }
 
+/// A band's colour rows, not yet written, and the columns of its depth rows
+/// that may not be far (`Band::clear`).
+type Unwritten<'b> = (&'b mut [MaybeUninit<u8>], Range<usize>);
+
 /// Clear `band` unless it is: where its colour rows are still `unwritten`.
-fn clear_once<'b>(band: &mut Band<'b>, unwritten: &mut Option<&'b mut [MaybeUninit<u8>]>, background: Vec3) {
-    if let Some(rgb) = unwritten.take() {
-        band.clear(rgb, background);
+fn clear_once<'b>(band: &mut Band<'b>, unwritten: &mut Option<Unwritten<'b>>, background: Vec3) {
+    if let Some((rgb, stale)) = unwritten.take() {
+        band.clear(rgb, stale, background);
     }
 }
 
@@ -958,6 +967,13 @@ fn draw_chunk(asm: &Assembly, region: &mut Region, faces: &[u32], pass: &Pass) -
         for k in (0..region.bands.len()).filter(|&k| !region.work.bins[k].is_empty()) {
             let band = &mut region.bands[k];
             clear_once(band, &mut region.unwritten[k], pass.background);
+            // Here, not as setup bins each triangle: there the two comparisons
+            // cost setup 2.7% more instructions (docs/profile.md, twenty-sixth round).
+            let cols = &mut region.depth_cols[k];
+            for &i in &region.work.bins[k] {
+                let (first, last) = region.work.tris[i as usize].setup.coverage.columns();
+                (cols.start, cols.end) = (cols.start.min(first), cols.end.max(last + 1));
+            }
             on_isa!(pass.isa, scan_band_avx2(k, band, chunk, pass.ctx, pass.cancel), scan_band::<false>(k, band, chunk, pass.ctx, pass.cancel));
         }
     }
@@ -1014,9 +1030,14 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
     let pixels = width * height;
     // The colour, written band by band as each is cleared (`Band::clear`).
     let mut rgb: Vec<u8> = Vec::with_capacity(3 * pixels);
-    // The depth buffer of an earlier render, cleared by the bands like a new one.
-    let mut zbuf = std::mem::take(&mut *SPARE_ZBUF.lock().unwrap_or_else(|e| e.into_inner()));
+    // The depth buffer of an earlier render, cleared by the bands like a new
+    // one; of a render of this size, only in the columns it may have written.
+    let spare = std::mem::take(&mut *SPARE_ZBUF.lock().unwrap_or_else(|e| e.into_inner()));
+    let band_count = height.div_ceil(BAND_ROWS);
+    let stale = if spare.zbuf.len() == pixels && spare.width == width && spare.stale.len() == band_count { spare.stale } else { vec![0..width; band_count] };
+    let mut zbuf = spare.zbuf;
     zbuf.resize(pixels, 0.0);
+    let mut depth_cols = Vec::with_capacity(band_count);
     // Zeroed allocations (fresh pages, or a memset of reused ones); the bands clear them in parallel.
     let mut linear = settings.linear.then(|| vec![0f32; 3 * pixels]);
     let mut depth = settings.depth.then(|| vec![0f32; pixels]);
@@ -1037,7 +1058,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         let mut id = ids.as_deref_mut().map(|d| d.chunks_mut(rows));
         let mut bar = bary.as_deref_mut().map(|d| d.chunks_mut(3 * rows));
         let mut col = colour.as_deref_mut().map(|d| d.chunks_mut(3 * rows));
-        let mut unwritten: Vec<Option<&mut [MaybeUninit<u8>]>> = rgb.spare_capacity_mut()[..3 * pixels].chunks_mut(3 * rows).map(Some).collect();
+        let mut unwritten: Vec<Option<Unwritten>> = rgb.spare_capacity_mut()[..3 * pixels].chunks_mut(3 * rows).zip(stale).map(Some).collect();
         let mut bands: Vec<Band> = zbuf
             .chunks_mut(rows)
             .enumerate()
@@ -1074,7 +1095,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             .chunks_mut(per_region)
             .zip(unwritten.chunks_mut(per_region))
             .enumerate()
-            .map(|(r, (run, unwritten))| Region { work: ChunkWork::new(r * per_region, run.len()), unwritten, bands: run, glass: glass_runs.as_mut().and_then(|it| it.next()) })
+            .map(|(r, (run, unwritten))| Region { work: ChunkWork::new(r * per_region, run.len()), unwritten, depth_cols: vec![usize::MAX..0; run.len()], bands: run, glass: glass_runs.as_mut().and_then(|it| it.next()) })
             .collect();
         // Per binning job, per region, the job's triangles that may cover the region's rows.
         let mut bins: Vec<Vec<Vec<u32>>> = Vec::new();
@@ -1205,6 +1226,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             report.push(mesh_report);
         }
         regions.par_iter_mut().for_each(|r| r.bands.iter_mut().zip(r.unwritten.iter_mut()).for_each(|(band, rgb)| clear_once(band, rgb, scene.background)));
+        depth_cols.extend(regions.iter().flat_map(|r| r.depth_cols.iter().map(|c| if c.start < c.end { c.clone() } else { 0..0 })));
     }
     // SAFETY: the line above cleared every band not cleared before, writing
     // its colour rows (`Band::clear`), and the bands are the frame's rows:
@@ -1240,7 +1262,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
     let mut frame = Frame { width: settings.width, height: settings.height, rgb, linear, depth, ids, report, error_bounds, ..Default::default() };
     finish(&mut frame, settings, &zbuf, bary, colour.as_deref(), &instances);
     if zbuf.capacity() <= SPARE_ZBUF_PIXELS {
-        *SPARE_ZBUF.lock().unwrap_or_else(|e| e.into_inner()) = zbuf;
+        *SPARE_ZBUF.lock().unwrap_or_else(|e| e.into_inner()) = SpareDepth { zbuf, width, stale: depth_cols };
     }
     Ok(frame)
 }
@@ -1248,7 +1270,18 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
 /// The depth buffer kept from one render for the next, up to `SPARE_ZBUF_PIXELS`
 /// (32 MB). A new buffer arrives zeroed by one thread's memset (the allocator
 /// hands back freed memory), which the bands' parallel clear then overwrites.
-static SPARE_ZBUF: Mutex<Vec<f32>> = Mutex::new(Vec::new());
+static SPARE_ZBUF: Mutex<SpareDepth> = Mutex::new(SpareDepth { zbuf: Vec::new(), width: 0, stale: Vec::new() });
+
+/// A depth buffer left by a render `width` pixels wide: far (1) but in the
+/// columns `stale[b]` of each band `b` (`Region::depth_cols`), which a
+/// render of the same size clears and no more (`Band::clear`). Taken by
+/// one render at a time: a render beside it gets an empty one.
+#[derive(Default)]
+struct SpareDepth {
+    zbuf: Vec<f32>,
+    width: usize,
+    stale: Vec<Range<usize>>,
+}
 const SPARE_ZBUF_PIXELS: usize = 1 << 23;
 
 #[cfg(test)]
@@ -1331,6 +1364,35 @@ mod tests {
             }
         }
         assert!(depth.iter().filter(|d| d.is_finite()).count() > 50);
+    }
+
+    #[test]
+    fn a_kept_depth_buffer_is_far_wherever_the_next_render_reads_it() {
+        // A wall over the whole frame, then a small triangle beside where
+        // the wall's nearest depths were: the second render reuses the
+        // first's depth buffer (`SpareDepth`) and clears only the columns
+        // the wall touched. Had it cleared too few, the wall's depths would
+        // hide the triangle and show in the alpha and depth outputs. A size
+        // no other test renders, so that the buffer is the wall's, unless a
+        // render beside it took it (then it is new, and checks less).
+        let (w, h) = (83u32, 61u32);
+        let cam = camera(DVec3::new(0.0, 0.0, 3.0), DVec3::ZERO, 45.0, 0.1);
+        let quad = |p: Vec<Vec3>| scene_of(Mesh::new(p, vec![[0, 1, 2], [0, 2, 3]], None, None).unwrap());
+        let wall = quad(vec![Vec3::new(-9.0, -9.0, 1.0), Vec3::new(9.0, -9.0, 1.0), Vec3::new(9.0, 9.0, 1.0), Vec3::new(-9.0, 9.0, 1.0)]);
+        let small = quad(vec![Vec3::new(0.3, -0.2, 0.0), Vec3::new(0.9, -0.2, 0.0), Vec3::new(0.9, 0.4, 0.0), Vec3::new(0.3, 0.4, 0.0)]);
+        let s = RenderSettings { alpha: true, ..settings(w, h) };
+        let draw = |scene: &Scene| render(scene, &cam, &s, &AtomicBool::new(false)).unwrap();
+        let after_small = { draw(&small); draw(&small) };
+        let covered = after_small.alpha.as_ref().unwrap().iter().filter(|&&a| a == 255).count();
+        assert!(covered > 100 && covered < (w * h / 4) as usize, "{covered} pixels covered");
+        for _ in 0..3 {
+            assert!(draw(&wall).alpha.unwrap().iter().all(|&a| a == 255), "the wall covers the frame");
+            let after_wall = draw(&small);
+            assert_eq!(after_wall.rgb, after_small.rgb);
+            assert_eq!(after_wall.alpha, after_small.alpha);
+            let bits = |f: &Frame| f.depth.as_ref().unwrap().iter().map(|d| d.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&after_wall), bits(&after_small));
+        }
     }
 
     #[test]

@@ -9,6 +9,7 @@ use super::setup::Setup;
 use crate::lanes::{Lanes, Mask, Real, LANES, V3};
 use glam::Vec3;
 use std::mem::MaybeUninit;
+use std::ops::Range;
 
 /// Where in `VertexAttributes` the view depth is; world position is 0..3.
 pub const VIEW_DEPTH: usize = 3;
@@ -68,8 +69,14 @@ fn write_rows(rows: &mut [MaybeUninit<u8>], px: [u8; 3], width: usize) -> &mut [
 impl<'a> Band<'a> {
     /// Clear to the background: the colour rows `rgb`, not written until
     /// now, which the band then holds; the far depth 1, and `inf` view
-    /// depth. The other buffers arrive zeroed, so a black background costs
-    /// them nothing. The colour is written here, on the core that is about
+    /// depth. The depth rows are written only in the columns `stale`, those
+    /// that may hold another depth: a depth buffer kept from a render of
+    /// the same size is far outside the columns its triangles touched
+    /// (`render`'s `SpareDepth`), and its fill was 8.8% of the samples of
+    /// the 20,224-triangle sphere's Gouraud frame, most of it where nothing
+    /// is drawn (docs/profile.md, twenty-sixth round). The other buffers
+    /// arrive zeroed, so a black background costs them nothing. The colour
+    /// is written here, on the core that is about
     /// to draw the band and while its depth rows are cleared, not for the
     /// whole frame ahead of the walks: a frame's colour no longer leaves
     /// the cache once as the background and comes back to be drawn over
@@ -77,14 +84,16 @@ impl<'a> Band<'a> {
     /// either: for a buffer this size the allocator hands back freed memory
     /// and zeroes it with one thread's memset, a serial pass over the frame
     /// (docs/profile.md, fifth round).
-    pub fn clear(&mut self, rgb: &'a mut [MaybeUninit<u8>], background: Vec3) {
+    pub fn clear(&mut self, rgb: &'a mut [MaybeUninit<u8>], stale: Range<usize>, background: Vec3) {
         fn fill<T: Copy + PartialEq + Default>(buf: &mut [T], px: [T; 3], width: usize) {
             if px != [T::default(); 3] {
                 fill_rows(buf, px, width);
             }
         }
         self.rgb = write_rows(rgb, background.to_array().map(quantise), self.width);
-        self.zbuf.fill(1.0);
+        for row in self.zbuf.chunks_exact_mut(self.width) {
+            row[stale.clone()].fill(1.0);
+        }
         if let Some(l) = self.linear.as_deref_mut() {
             fill(l, background.to_array(), self.width);
         }
@@ -587,12 +596,28 @@ mod tests {
             // given (unclamped), the clamped colour clamped.
             let (mut linear, mut colour) = (vec![0.0f32; 3 * width * rows], vec![0.0f32; 3 * width * rows]);
             let mut band = Band { y0: 0, rows, width, rgb: &mut [], zbuf: &mut zbuf, linear: Some(&mut linear), depth: None, ids: None, bary: None, colour: Some(&mut colour) };
-            band.clear(&mut rgb, Vec3::new(1.5, 0.5, 0.0));
+            band.clear(&mut rgb, 0..width, Vec3::new(1.5, 0.5, 0.0));
             assert_eq!(band.rgb.len(), 3 * width * rows);
             assert!(band.rgb.chunks(3).all(|p| p == [255, 128, 0]), "width {width}: {:?}", band.rgb);
             assert!(band.zbuf.iter().all(|&z| z == 1.0));
             assert!(linear.chunks(3).all(|p| p == [1.5, 0.5, 0.0]), "width {width}: {linear:?}");
             assert!(colour.chunks(3).all(|p| p == [1.0, 0.5, 0.0]), "width {width}: {colour:?}");
+        }
+    }
+
+    #[test]
+    fn clear_writes_the_far_depth_in_the_stale_columns_only() {
+        // A kept buffer's columns outside `stale` are far already: left as they are
+        // (0.25 here, to tell them apart); those inside are far after, in every row.
+        let (width, rows) = (10, 3);
+        for stale in [0..0, 0..width, 3..7, 9..10] {
+            let mut rgb = vec![MaybeUninit::<u8>::uninit(); 3 * width * rows];
+            let mut zbuf = vec![0.25f32; width * rows];
+            let mut band = Band { y0: 0, rows, width, rgb: &mut [], zbuf: &mut zbuf, linear: None, depth: None, ids: None, bary: None, colour: None };
+            band.clear(&mut rgb, stale.clone(), Vec3::ZERO);
+            for (i, &z) in zbuf.iter().enumerate() {
+                assert_eq!(z, if stale.contains(&(i % width)) { 1.0 } else { 0.25 }, "stale {stale:?}, pixel {i}");
+            }
         }
     }
 }

@@ -118,10 +118,13 @@ pub struct Coverage {
     pub first_row: i32,
     pub last_row: i32,
     width: i32,
-    /// A narrow triangle's first column and its count of columns (at most
-    /// `LANES`), walked a row at a time by `lanes`; 0 columns for the others.
+    /// The first column of pixel centres it may cover (`columns`); a
+    /// narrow triangle's count of columns from there (at most `LANES`),
+    /// walked a row at a time by `lanes`, and 0 for the others.
     first_col: i32,
     narrow_cols: i32,
+    /// The last column of pixel centres it may cover.
+    last_col: i32,
 }
 
 /// The bounds of a narrow triangle, in sub-pixel units: its vertices' box
@@ -144,6 +147,12 @@ const TINY_CENTRES: i64 = 4;
 const DEPTH_SLACK: f64 = 1.0 / (1u64 << 20) as f64;
 
 impl Coverage {
+    /// The first and last columns of pixel centres it may cover, on screen.
+    #[inline(always)]
+    pub fn columns(&self) -> (usize, usize) {
+        (self.first_col as usize, self.last_col as usize)
+    }
+
     /// The pixels `[x0, x1)` of row `y` whose centres are covered (possibly
     /// empty), computed directly: the oracle the span walker is tested against.
     #[cfg(test)]
@@ -402,8 +411,6 @@ pub struct Prepared {
     /// triangle's; None for the original triangle itself.
     bary: Option<[DVec3; 3]>,
     area: i64,
-    first_col: i64,
-    last_col: i64,
     pub front: bool,
 }
 
@@ -482,8 +489,8 @@ pub fn prepare(v: [WindowVertex; 3], bary: Option<[DVec3; 3]>, width: i32, heigh
     let narrow = xmax - xmin < NARROW_WIDTH && ymax - ymin < NARROW_ROWS * SUBPIXEL;
     let steps = if narrow { [[0; 2]; 3] } else { [step(&edges[0]), step(&edges[1]), step(&edges[2])] };
     let narrow_cols = if narrow { (last_col - first_col + 1) as i32 } else { 0 };
-    let coverage = Coverage { edges, steps, first_row: first_row as i32, last_row: last_row as i32, width, first_col: first_col as i32, narrow_cols };
-    Some(Prepared { coverage, v, bary, area: area.abs(), first_col, last_col, front })
+    let coverage = Coverage { edges, steps, first_row: first_row as i32, last_row: last_row as i32, width, first_col: first_col as i32, narrow_cols, last_col: last_col as i32 };
+    Some(Prepared { coverage, v, bary, area: area.abs(), front })
 }
 
 /// Whether a pixel centre of columns `cols` and rows `rows` (first, last)
@@ -511,12 +518,10 @@ impl Prepared {
         let edge = Edge { a: 0, b: 0, c: 0 };
         let vertex = WindowVertex { x: 0, y: 0, z: 0.0, inv_w: 0.0 };
         Prepared {
-            coverage: Coverage { edges: [edge; 3], steps: [[0; 2]; 3], first_row: 0, last_row: -1, width: 0, first_col: 0, narrow_cols: 0 },
+            coverage: Coverage { edges: [edge; 3], steps: [[0; 2]; 3], first_row: 0, last_row: -1, width: 0, first_col: 0, narrow_cols: 0, last_col: -1 },
             v: [vertex; 3],
             bary: None,
             area: 0,
-            first_col: 0,
-            last_col: -1,
             front: false,
         }
     };
@@ -528,7 +533,7 @@ impl Prepared {
 
     /// The triangle's first and last columns of pixel centres on screen.
     pub fn columns(&self) -> (usize, usize) {
-        (self.first_col as usize, self.last_col as usize)
+        self.coverage.columns()
     }
 
     /// The screen-space barycentrics' gradients, per pixel in x and y:
@@ -565,13 +570,13 @@ impl Prepared {
         let dy = v[0].z * g[0].1 + v[1].z * g[1].1 + v[2].z * g[2].1;
         // The box's corners from vertex 0, in pixels.
         let (x0, y0) = (v[0].x as f64 / s, v[0].y as f64 / s);
-        let (c0, c1) = (self.first_col as f64 + 0.5 - x0, self.last_col as f64 + 0.5 - x0);
+        let (c0, c1) = (cov.first_col as f64 + 0.5 - x0, cov.last_col as f64 + 0.5 - x0);
         let (r0, r1) = (cov.first_row as f64 + 0.5 - y0, cov.last_row as f64 + 0.5 - y0);
         let least = v[0].z + (dx * c0).min(dx * c1) + (dy * r0).min(dy * r1);
         // The magnitudes summed: the depth at the origin (vertex 0's moved
         // within the box), the offsets across the box, and the origin's
         // position on screen (whose f32 rounding moves every offset).
-        let reach_x = c0.abs() + c1.abs() + self.last_col as f64 + 1.0;
+        let reach_x = c0.abs() + c1.abs() + cov.last_col as f64 + 1.0;
         let reach_y = r0.abs() + r1.abs() + cov.last_row as f64 + 1.0;
         let terms = v[0].z.abs() + 4.0 * (dx.abs() * reach_x + dy.abs() * reach_y);
         (least - terms * DEPTH_SLACK) as f32
@@ -588,7 +593,7 @@ impl Prepared {
         let grad = self.gradients();
         let (x0, y0) = (v[0].x as f64 / s, v[0].y as f64 / s);
         // The origin: vertex 0 moved into the covered rows' and columns' centres.
-        let ox = x0.clamp(self.first_col as f64 + 0.5, self.last_col as f64 + 0.5);
+        let ox = x0.clamp(cov.first_col as f64 + 0.5, cov.last_col as f64 + 0.5);
         let oy = y0.clamp(cov.first_row as f64 + 0.5, cov.last_row as f64 + 0.5);
         // Each plane's value at this triangle's vertex k, `w[k][plane]`: its
         // weights over the original triangle's vertices, and its attributes.
