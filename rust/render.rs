@@ -1368,11 +1368,11 @@ mod tests {
 
     #[test]
     fn a_kept_depth_buffer_is_far_wherever_the_next_render_reads_it() {
-        // A wall over the whole frame, then a small triangle beside where
-        // the wall's nearest depths were: the second render reuses the
-        // first's depth buffer (`SpareDepth`) and clears only the columns
-        // the wall touched. Had it cleared too few, the wall's depths would
-        // hide the triangle and show in the alpha and depth outputs. A size
+        // A wall over the whole frame, then a small quad behind where the
+        // wall was: the second render reuses the first's depth buffer
+        // (`SpareDepth`) and clears only the columns the wall touched. Had
+        // it cleared too few, the wall's depths would hide the quad and
+        // show in the alpha and depth outputs. A size
         // no other test renders, so that the buffer is the wall's, unless a
         // render beside it took it (then it is new, and checks less).
         let (w, h) = (83u32, 61u32);
