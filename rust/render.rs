@@ -289,7 +289,7 @@ impl ChunkWork {
     #[inline(always)]
     fn hidden(&mut self, piece: &Prepared, mode: ShadingMode) -> bool {
         let Some(bands) = self.bins_of(&piece.coverage) else { return false };
-        let (first, last) = piece.columns();
+        let (first, last) = piece.coverage.columns();
         // Most triangles that are seen fail the first, cheap look at their
         // nearest vertex; only the exact bound may drop one.
         let coarse = &self.coarse;
@@ -312,7 +312,7 @@ impl ChunkWork {
     fn next_slot(&mut self, piece: &Prepared, coarse: bool) -> &mut std::mem::MaybeUninit<Triangle> {
         let i = self.tris.len() as u32;
         if let Some(bins) = self.bins_of(&piece.coverage) {
-            let (first, last) = piece.columns();
+            let (first, last) = piece.coverage.columns();
             let (row0, row1) = (piece.coverage.first_row as usize, piece.coverage.last_row as usize);
             for b in bins {
                 self.bins[b].push(i);
@@ -397,7 +397,7 @@ impl Assembly<'_> {
         let cull = self.cull;
         let window = &self.verts.window;
         // Inside every clip plane (the common case): nothing to clip, and prepare culls what is off screen.
-        if let (Some(a), Some(b), Some(c)) = (window[idx[0]], window[idx[1]], window[idx[2]]) {
+        if let (Some(a), Some(b), Some(c)) = (window[idx[0]].get(), window[idx[1]].get(), window[idx[2]].get()) {
             if let Some(p) = prepare([a, b, c], None, w, h, cull) {
                 if !(self.occlusion && out.hidden(&p, self.mode)) {
                     self.emit(f, &idx, std::slice::from_ref(&p), out);
@@ -473,7 +473,7 @@ impl Assembly<'_> {
         let idx = self.corner_indices(f);
         let (w, h) = (self.settings.width as f64, self.settings.height as i32);
         let window = &self.verts.window;
-        if let (Some(a), Some(b), Some(c)) = (window[idx[0]], window[idx[1]], window[idx[2]]) {
+        if let (Some(a), Some(b), Some(c)) = (window[idx[0]].get(), window[idx[1]].get(), window[idx[2]].get()) {
             return rows_covered(&[a, b, c], h, self.cull);
         }
         let clip = [self.verts.clip[idx[0]], self.verts.clip[idx[1]], self.verts.clip[idx[2]]];
@@ -1089,7 +1089,8 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         // One region for one thread (nothing to balance, nothing set up
         // twice); otherwise `REGIONS_PER_THREAD` for each.
         let threads = rayon::current_num_threads();
-        let per_region = if threads == 1 { bands.len() } else { bands.len().div_ceil(REGIONS_PER_THREAD * threads) }.max(1);
+        let bands_len = bands.len();
+        let per_region = if threads == 1 { bands_len } else { bands_len.div_ceil(REGIONS_PER_THREAD * threads) }.max(1);
         let mut glass_runs = glass_bands.as_mut().map(|g| g.chunks_mut(per_region));
         let mut regions: Vec<Region> = bands
             .chunks_mut(per_region)
@@ -1097,6 +1098,11 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             .enumerate()
             .map(|(r, (run, unwritten))| Region { work: ChunkWork::new(r * per_region, run.len()), unwritten, depth_cols: vec![usize::MAX..0; run.len()], bands: run, glass: glass_runs.as_mut().and_then(|it| it.next()) })
             .collect();
+        // Each band's region, looked up by binning: two divisions a triangle
+        // by the region's rows took 13% of binning's samples and 1.5% of the
+        // 306,176-triangle sphere's Gouraud frame (Zen 2 divides in 14 to 45
+        // cycles; docs/profile.md, twenty-seventh round).
+        let region_of_band: Vec<usize> = (0..bands_len).map(|b| b / per_region).collect();
         // Per binning job, per region, the job's triangles that may cover the region's rows.
         let mut bins: Vec<Vec<Vec<u32>>> = Vec::new();
         let regions_len = regions.len();
@@ -1152,7 +1158,6 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             // Bin the triangles to the regions their rows fall in; a single
             // region takes every triangle unbinned (`prepare` culls), unless
             // front faces go first.
-            let region_rows = (per_region * BAND_ROWS) as i64;
             let asm = Assembly { verts: &verts, ..assembly };
             let bin_job = n.div_ceil(BIN_JOBS_PER_THREAD * threads).clamp(*BIN_JOB.start(), *BIN_JOB.end());
             bins.resize_with(n.div_ceil(bin_job), Vec::new);
@@ -1170,7 +1175,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                     }
                     if let Some((first, last, front)) = asm.rows(f) {
                         let list = if front || !fronts_first { 0 } else { regions_len };
-                        for r in first / region_rows..=last / region_rows {
+                        for r in region_of_band[first as usize / BAND_ROWS]..=region_of_band[last as usize / BAND_ROWS] {
                             job[list + r as usize].push(f as u32);
                         }
                         if mark {
@@ -1372,9 +1377,9 @@ mod tests {
         // wall was: the second render reuses the first's depth buffer
         // (`SpareDepth`) and clears only the columns the wall touched. Had
         // it cleared too few, the wall's depths would hide the quad and
-        // show in the alpha and depth outputs. A size
-        // no other test renders, so that the buffer is the wall's, unless a
-        // render beside it took it (then it is new, and checks less).
+        // show in the alpha and depth outputs. A size no other test
+        // renders, so that the buffer is the wall's, unless a render beside
+        // it took it (then it is new, and checks less).
         let (w, h) = (83u32, 61u32);
         let cam = camera(DVec3::new(0.0, 0.0, 3.0), DVec3::ZERO, 45.0, 0.1);
         let quad = |p: Vec<Vec3>| scene_of(Mesh::new(p, vec![[0, 1, 2], [0, 2, 3]], None, None).unwrap());

@@ -16,13 +16,38 @@ pub struct Vertices {
     pub clip: Vec<DVec4>,
     /// Window position where the vertex is inside every clip plane (the fast
     /// path: triangles of three such vertices need no clipping).
-    pub window: Vec<Option<WindowVertex>>,
+    pub window: Vec<WindowSlot>,
     /// Distance along the camera's view axis, `-z_view`.
     pub view_depth: Vec<f64>,
     /// Gouraud only: (front, back) colour per vertex, and the material it was
     /// lit with (`u32::MAX` where it was not lit: `light_vertices`).
     pub colours: Vec<(Vec3, Vec3)>,
     pub colour_material: Vec<u32>,
+}
+
+/// A vertex's window position, where it is inside every clip plane: 32
+/// bytes on a 32-byte boundary, so that each lies in one cache line. An
+/// `Option<WindowVertex>` took 40, half of them across two lines, and
+/// binning, which reads three a triangle, spent a fifth of its samples
+/// waiting on them (docs/profile.md, twenty-seventh round).
+#[derive(Clone, Copy, Debug)]
+#[repr(align(32))]
+pub struct WindowSlot(WindowVertex);
+
+impl WindowSlot {
+    /// No position (outside a clip plane): an `x` that no vertex inside the
+    /// guard band snaps to.
+    const OUTSIDE: WindowSlot = WindowSlot(WindowVertex { x: i64::MIN, y: 0, z: 0.0, inv_w: 0.0 });
+
+    pub fn new(v: Option<WindowVertex>) -> WindowSlot {
+        debug_assert!(v.is_none_or(|v| v.x != i64::MIN), "a snapped x inside the guard band");
+        v.map_or(WindowSlot::OUTSIDE, WindowSlot)
+    }
+
+    #[inline(always)]
+    pub fn get(self) -> Option<WindowVertex> {
+        (self.0.x != i64::MIN).then_some(self.0)
+    }
 }
 
 /// Below this many vertices the stage (and posing, transform.rs) runs on the calling thread.
@@ -90,7 +115,7 @@ struct Space<'a> {
 
 /// A run of `transform`'s outputs, to be written: clip position, window
 /// position (inside every clip plane) and view depth.
-type Out<'o> = (&'o mut [MaybeUninit<DVec4>], &'o mut [MaybeUninit<Option<WindowVertex>>], &'o mut [MaybeUninit<f64>]);
+type Out<'o> = (&'o mut [MaybeUninit<DVec4>], &'o mut [MaybeUninit<WindowSlot>], &'o mut [MaybeUninit<f64>]);
 
 /// Transform `positions` into `out`, every item of it.
 #[inline(always)]
@@ -99,7 +124,7 @@ fn transform_run(space: &Space, positions: &[Vec3], (clip, window, depth): Out) 
         let v = *space.view * p.as_dvec3().extend(1.0);
         let c = *space.proj * v;
         clip[k].write(c);
-        window[k].write(space.planes.inside(c).then(|| to_window(c, space.width, space.height)));
+        window[k].write(WindowSlot::new(space.planes.inside(c).then(|| to_window(c, space.width, space.height))));
         depth[k].write(-v.z);
     }
 }
@@ -236,7 +261,7 @@ mod tests {
         let bits = |vs: &Vertices| {
             let mut out: Vec<u64> = Vec::new();
             out.extend(vs.clip.iter().flat_map(|c| c.to_array().map(f64::to_bits)));
-            out.extend(vs.window.iter().flat_map(|v| v.map_or([u64::MAX; 4], |v| [v.x as u64, v.y as u64, v.z.to_bits(), v.inv_w.to_bits()])));
+            out.extend(vs.window.iter().flat_map(|v| v.get().map_or([u64::MAX; 4], |v| [v.x as u64, v.y as u64, v.z.to_bits(), v.inv_w.to_bits()])));
             out.extend(vs.view_depth.iter().map(|d| d.to_bits()));
             out.extend(vs.colours.iter().flat_map(|(f, b)| [f.to_array(), b.to_array()].concat().into_iter().map(|c| c.to_bits() as u64)));
             out
@@ -246,7 +271,7 @@ mod tests {
                 let mut vs = transform(&mesh.positions, &view, &proj, &planes, w, h, isa);
                 light_vertices(&mut vs, &mesh.positions, &mesh.normals, tinted.then_some(&tints[..]), &mesh.indices, &ctx, None, back, used, isa);
                 let b = bits(&vs);
-                assert!(vs.window.iter().any(Option::is_some), "the torus is on screen");
+                assert!(vs.window.iter().any(|v| v.get().is_some()), "the torus is on screen");
                 (b, vs.colours)
             };
             let (both, lit) = run(Isa::Baseline, true, None);

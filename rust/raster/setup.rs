@@ -531,11 +531,6 @@ impl Prepared {
         self.area as f64 / (2 * SUBPIXEL * SUBPIXEL) as f64
     }
 
-    /// The triangle's first and last columns of pixel centres on screen.
-    pub fn columns(&self) -> (usize, usize) {
-        self.coverage.columns()
-    }
-
     /// The screen-space barycentrics' gradients, per pixel in x and y:
     /// `lambda_k = E_k / area` is 1 at vertex k (edge k is opposite it) and
     /// changes by `256 (a, b) / area` a pixel.
