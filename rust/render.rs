@@ -405,7 +405,7 @@ impl Assembly<'_> {
             }
             return;
         }
-        let clip = [self.verts.clip[idx[0]], self.verts.clip[idx[1]], self.verts.clip[idx[2]]];
+        let clip = idx.map(|i| self.verts.clip(self.posed.positions[i]));
         if outside_frustum(&clip) {
             return;
         }
@@ -476,7 +476,7 @@ impl Assembly<'_> {
         if let (Some(a), Some(b), Some(c)) = (window[idx[0]].get(), window[idx[1]].get(), window[idx[2]].get()) {
             return rows_covered(&[a, b, c], h, self.cull);
         }
-        let clip = [self.verts.clip[idx[0]], self.verts.clip[idx[1]], self.verts.clip[idx[2]]];
+        let clip = idx.map(|i| self.verts.clip(self.posed.positions[i]));
         if outside_frustum(&clip) {
             return None;
         }

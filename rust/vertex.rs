@@ -1,5 +1,5 @@
-//! The vertex stage: each vertex transformed once to clip and window space,
-//! and for Gouraud, lit once (front and, for two-sided lighting, back).
+//! The vertex stage: each vertex transformed once to window space, and for
+//! Gouraud, lit once (front and, for two-sided lighting, back).
 
 use crate::clip::ClipPlanes;
 use crate::isa::{on_isa, Isa};
@@ -13,7 +13,13 @@ use std::sync::Mutex;
 
 #[derive(Default)]
 pub struct Vertices {
-    pub clip: Vec<DVec4>,
+    /// The world-to-view and projection matrices the vertices were
+    /// transformed with. A vertex's clip position is computed again where a
+    /// triangle crosses a clip plane (`clip`), not stored for every vertex:
+    /// 32 bytes a vertex written and, but for those few, never read
+    /// (docs/profile.md, twenty-seventh round).
+    view: DMat4,
+    proj: DMat4,
     /// Window position where the vertex is inside every clip plane (the fast
     /// path: triangles of three such vertices need no clipping).
     pub window: Vec<WindowSlot>,
@@ -56,7 +62,7 @@ pub const PARALLEL_MIN: usize = 4096;
 /// Vertex arrays kept from one render for the next: a mesh of 300k
 /// vertices would otherwise fault in 12 MB of fresh pages every frame.
 /// At most `SPARE_SETS` sets, of at most `SPARE_VERTICES` vertices each
-/// (about 100 bytes a vertex: at most 100 MB held between renders).
+/// (68 bytes a vertex with Gouraud's colours: at most 72 MB held between renders).
 static SPARE: Mutex<Vec<Vertices>> = Mutex::new(Vec::new());
 const SPARE_SETS: usize = 2;
 const SPARE_VERTICES: usize = 1 << 19;
@@ -64,37 +70,35 @@ const SPARE_VERTICES: usize = 1 << 19;
 /// Hand `vs`'s arrays back for a later `transform` to fill.
 pub fn recycle(vs: Vertices) {
     let mut spare = SPARE.lock().unwrap_or_else(|e| e.into_inner());
-    if spare.len() < SPARE_SETS && vs.clip.capacity() <= SPARE_VERTICES {
+    if spare.len() < SPARE_SETS && vs.window.capacity() <= SPARE_VERTICES {
         spare.push(vs);
     }
 }
 
-/// Transform world `positions` to clip and window space, with the
-/// instruction set `isa` (the same bits in every one: nothing is fused).
+/// Transform world `positions` to window space, with the instruction set
+/// `isa` (the same bits in every one: nothing is fused).
 pub fn transform(positions: &[Vec3], view: &DMat4, proj: &DMat4, planes: &ClipPlanes, width: u32, height: u32, isa: Isa) -> Vertices {
-    // Straight into the three arrays, spare ones where there are.
+    // Straight into the two arrays, spare ones where there are.
     let mut vs = SPARE.lock().unwrap_or_else(|e| e.into_inner()).pop().unwrap_or_default();
     let n = positions.len();
-    vs.clip.clear();
+    (vs.view, vs.proj) = (*view, *proj);
     vs.window.clear();
     vs.view_depth.clear();
     vs.colours.clear();
     vs.colour_material.clear();
-    vs.clip.reserve(n);
     vs.window.reserve(n);
     vs.view_depth.reserve(n);
     let space = Space { view, proj, planes, width: width as f64, height: height as f64 };
-    let (clip, window, depth) = (&mut vs.clip.spare_capacity_mut()[..n], &mut vs.window.spare_capacity_mut()[..n], &mut vs.view_depth.spare_capacity_mut()[..n]);
+    let (window, depth) = (&mut vs.window.spare_capacity_mut()[..n], &mut vs.view_depth.spare_capacity_mut()[..n]);
     let run = |p: &[Vec3], out: Out| on_isa!(isa, transform_run_avx2(&space, p, out), transform_run(&space, p, out));
     if n >= PARALLEL_MIN {
-        let outs = clip.par_chunks_mut(RUN).zip(window.par_chunks_mut(RUN)).zip(depth.par_chunks_mut(RUN));
-        positions.par_chunks(RUN).zip(outs).for_each(|(p, ((c, w), d))| run(p, (c, w, d)));
+        let outs = window.par_chunks_mut(RUN).zip(depth.par_chunks_mut(RUN));
+        positions.par_chunks(RUN).zip(outs).for_each(|(p, out)| run(p, out));
     } else {
-        run(positions, (clip, window, depth));
+        run(positions, (window, depth));
     }
     // SAFETY: `transform_run` wrote the first `n` items of each array's spare capacity.
     unsafe {
-        vs.clip.set_len(n);
         vs.window.set_len(n);
         vs.view_depth.set_len(n);
     }
@@ -113,17 +117,31 @@ struct Space<'a> {
     height: f64,
 }
 
-/// A run of `transform`'s outputs, to be written: clip position, window
-/// position (inside every clip plane) and view depth.
-type Out<'o> = (&'o mut [MaybeUninit<DVec4>], &'o mut [MaybeUninit<WindowSlot>], &'o mut [MaybeUninit<f64>]);
+/// A run of `transform`'s outputs, to be written: window position (inside
+/// every clip plane) and view depth.
+type Out<'o> = (&'o mut [MaybeUninit<WindowSlot>], &'o mut [MaybeUninit<f64>]);
+
+/// World position `p` in view and clip space.
+#[inline(always)]
+fn view_and_clip(view: &DMat4, proj: &DMat4, p: Vec3) -> (DVec4, DVec4) {
+    let v = *view * p.as_dvec3().extend(1.0);
+    (v, *proj * v)
+}
+
+impl Vertices {
+    /// The clip position of world position `p` (one of the vertices'), as
+    /// the vertex stage computed it: the same bits.
+    #[inline(always)]
+    pub fn clip(&self, p: Vec3) -> DVec4 {
+        view_and_clip(&self.view, &self.proj, p).1
+    }
+}
 
 /// Transform `positions` into `out`, every item of it.
 #[inline(always)]
-fn transform_run(space: &Space, positions: &[Vec3], (clip, window, depth): Out) {
+fn transform_run(space: &Space, positions: &[Vec3], (window, depth): Out) {
     for (k, p) in positions.iter().enumerate() {
-        let v = *space.view * p.as_dvec3().extend(1.0);
-        let c = *space.proj * v;
-        clip[k].write(c);
+        let (v, c) = view_and_clip(space.view, space.proj, *p);
         window[k].write(WindowSlot::new(space.planes.inside(c).then(|| to_window(c, space.width, space.height))));
         depth[k].write(-v.z);
     }
@@ -260,7 +278,6 @@ mod tests {
         let tints: Vec<Vec3> = (0..n).map(|i| Vec3::new(0.5 + 0.5 * (i % 7) as f32 / 7.0, 0.8, 1.0 - 0.5 * (i % 5) as f32 / 5.0)).collect();
         let bits = |vs: &Vertices| {
             let mut out: Vec<u64> = Vec::new();
-            out.extend(vs.clip.iter().flat_map(|c| c.to_array().map(f64::to_bits)));
             out.extend(vs.window.iter().flat_map(|v| v.get().map_or([u64::MAX; 4], |v| [v.x as u64, v.y as u64, v.z.to_bits(), v.inv_w.to_bits()])));
             out.extend(vs.view_depth.iter().map(|d| d.to_bits()));
             out.extend(vs.colours.iter().flat_map(|(f, b)| [f.to_array(), b.to_array()].concat().into_iter().map(|c| c.to_bits() as u64)));
