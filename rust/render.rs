@@ -395,10 +395,9 @@ impl Assembly<'_> {
         let idx = self.corner_indices(f);
         let (w, h) = (self.settings.width as i32, self.settings.height as i32);
         let cull = self.cull;
-        let window = &self.verts.window;
         // Inside every clip plane (the common case): nothing to clip, and prepare culls what is off screen.
-        if let (Some(a), Some(b), Some(c)) = (window[idx[0]].get(), window[idx[1]].get(), window[idx[2]].get()) {
-            if let Some(p) = prepare([a, b, c], None, w, h, cull) {
+        if let Some(v) = self.verts.window_corners(&idx) {
+            if let Some(p) = prepare(v, None, w, h, cull) {
                 if !(self.occlusion && out.hidden(&p, self.mode)) {
                     self.emit(f, &idx, std::slice::from_ref(&p), out);
                 }
@@ -472,9 +471,8 @@ impl Assembly<'_> {
     fn rows(&self, f: usize) -> Option<(i64, i64, bool)> {
         let idx = self.corner_indices(f);
         let (w, h) = (self.settings.width as f64, self.settings.height as i32);
-        let window = &self.verts.window;
-        if let (Some(a), Some(b), Some(c)) = (window[idx[0]].get(), window[idx[1]].get(), window[idx[2]].get()) {
-            return rows_covered(&[a, b, c], h, self.cull);
+        if let Some(v) = self.verts.window_corners(&idx) {
+            return rows_covered(&v, h, self.cull);
         }
         let clip = idx.map(|i| self.verts.clip(self.posed.positions[i]));
         if outside_frustum(&clip) {

@@ -45,14 +45,31 @@ impl WindowSlot {
     /// guard band snaps to.
     const OUTSIDE: WindowSlot = WindowSlot(WindowVertex { x: i64::MIN, y: 0, z: 0.0, inv_w: 0.0 });
 
-    pub fn new(v: Option<WindowVertex>) -> WindowSlot {
-        debug_assert!(v.is_none_or(|v| v.x != i64::MIN), "a snapped x inside the guard band");
-        v.map_or(WindowSlot::OUTSIDE, WindowSlot)
+    #[inline(always)]
+    fn at(v: WindowVertex) -> WindowSlot {
+        debug_assert!(v.x != i64::MIN, "a snapped x inside the guard band");
+        WindowSlot(v)
     }
 
+    /// Whether the vertex is inside every clip plane, and so has a position.
     #[inline(always)]
-    pub fn get(self) -> Option<WindowVertex> {
-        (self.0.x != i64::MIN).then_some(self.0)
+    fn inside(&self) -> bool {
+        self.0.x != i64::MIN
+    }
+}
+
+impl Vertices {
+    /// The window positions of the vertices `idx`, where all three are
+    /// inside every clip plane. Tested before any is read: an `Option` made
+    /// of each cost setup 19 instructions a triangle in copies.
+    #[inline(always)]
+    pub fn window_corners(&self, idx: &[usize; 3]) -> Option<[WindowVertex; 3]> {
+        let [a, b, c] = idx.map(|i| &self.window[i]);
+        if a.inside() && b.inside() && c.inside() {
+            Some([a.0, b.0, c.0])
+        } else {
+            None
+        }
     }
 }
 
@@ -142,7 +159,7 @@ impl Vertices {
 fn transform_run(space: &Space, positions: &[Vec3], (window, depth): Out) {
     for (k, p) in positions.iter().enumerate() {
         let (v, c) = view_and_clip(space.view, space.proj, *p);
-        window[k].write(WindowSlot::new(space.planes.inside(c).then(|| to_window(c, space.width, space.height))));
+        window[k].write(if space.planes.inside(c) { WindowSlot::at(to_window(c, space.width, space.height)) } else { WindowSlot::OUTSIDE });
         depth[k].write(-v.z);
     }
 }
@@ -278,7 +295,7 @@ mod tests {
         let tints: Vec<Vec3> = (0..n).map(|i| Vec3::new(0.5 + 0.5 * (i % 7) as f32 / 7.0, 0.8, 1.0 - 0.5 * (i % 5) as f32 / 5.0)).collect();
         let bits = |vs: &Vertices| {
             let mut out: Vec<u64> = Vec::new();
-            out.extend(vs.window.iter().flat_map(|v| v.get().map_or([u64::MAX; 4], |v| [v.x as u64, v.y as u64, v.z.to_bits(), v.inv_w.to_bits()])));
+            out.extend(vs.window.iter().flat_map(|WindowSlot(v)| [v.x as u64, v.y as u64, v.z.to_bits(), v.inv_w.to_bits()]));
             out.extend(vs.view_depth.iter().map(|d| d.to_bits()));
             out.extend(vs.colours.iter().flat_map(|(f, b)| [f.to_array(), b.to_array()].concat().into_iter().map(|c| c.to_bits() as u64)));
             out
@@ -288,7 +305,7 @@ mod tests {
                 let mut vs = transform(&mesh.positions, &view, &proj, &planes, w, h, isa);
                 light_vertices(&mut vs, &mesh.positions, &mesh.normals, tinted.then_some(&tints[..]), &mesh.indices, &ctx, None, back, used, isa);
                 let b = bits(&vs);
-                assert!(vs.window.iter().any(|v| v.get().is_some()), "the torus is on screen");
+                assert!(vs.window.iter().any(WindowSlot::inside), "the torus is on screen");
                 (b, vs.colours)
             };
             let (both, lit) = run(Isa::Baseline, true, None);
