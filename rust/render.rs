@@ -1096,10 +1096,9 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             .enumerate()
             .map(|(r, (run, unwritten))| Region { work: ChunkWork::new(r * per_region, run.len()), unwritten, depth_cols: vec![usize::MAX..0; run.len()], bands: run, glass: glass_runs.as_mut().and_then(|it| it.next()) })
             .collect();
-        // Each band's region, looked up by binning: two divisions a triangle
-        // by the region's rows took 13% of binning's samples and 1.5% of the
-        // 306,176-triangle sphere's Gouraud frame (Zen 2 divides in 14 to 45
-        // cycles; docs/profile.md, twenty-seventh round).
+        // Each band's region, looked up by binning: its two divisions a
+        // triangle by the region's rows held 13% of binning's samples (Zen 2
+        // divides in 14 to 45 cycles; docs/profile.md, twenty-seventh round).
         let region_of_band: Vec<usize> = (0..bands_len).map(|b| b / per_region).collect();
         // Per binning job, per region, the job's triangles that may cover the region's rows.
         let mut bins: Vec<Vec<Vec<u32>>> = Vec::new();
@@ -1174,7 +1173,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
                     if let Some((first, last, front)) = asm.rows(f) {
                         let list = if front || !fronts_first { 0 } else { regions_len };
                         for r in region_of_band[first as usize / BAND_ROWS]..=region_of_band[last as usize / BAND_ROWS] {
-                            job[list + r as usize].push(f as u32);
+                            job[list + r].push(f as u32);
                         }
                         if mark {
                             asm.corner_indices(f).into_iter().for_each(|i| used[i].store(true, Ordering::Relaxed));

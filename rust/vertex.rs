@@ -34,8 +34,8 @@ pub struct Vertices {
 /// A vertex's window position, where it is inside every clip plane: 32
 /// bytes on a 32-byte boundary, so that each lies in one cache line. An
 /// `Option<WindowVertex>` took 40, half of them across two lines, and
-/// binning, which reads three a triangle, spent a fifth of its samples
-/// waiting on them (docs/profile.md, twenty-seventh round).
+/// binning, which reads three a triangle, had 28% of its samples on their
+/// prefetches and the first test of one (docs/profile.md, twenty-seventh round).
 #[derive(Clone, Copy, Debug)]
 #[repr(align(32))]
 pub struct WindowSlot(WindowVertex);
@@ -55,21 +55,6 @@ impl WindowSlot {
     #[inline(always)]
     fn inside(&self) -> bool {
         self.0.x != i64::MIN
-    }
-}
-
-impl Vertices {
-    /// The window positions of the vertices `idx`, where all three are
-    /// inside every clip plane. Tested before any is read: an `Option` made
-    /// of each cost setup 19 instructions a triangle in copies.
-    #[inline(always)]
-    pub fn window_corners(&self, idx: &[usize; 3]) -> Option<[WindowVertex; 3]> {
-        let [a, b, c] = idx.map(|i| &self.window[i]);
-        if a.inside() && b.inside() && c.inside() {
-            Some([a.0, b.0, c.0])
-        } else {
-            None
-        }
     }
 }
 
@@ -146,6 +131,19 @@ fn view_and_clip(view: &DMat4, proj: &DMat4, p: Vec3) -> (DVec4, DVec4) {
 }
 
 impl Vertices {
+    /// The window positions of the vertices `idx`, where all three are
+    /// inside every clip plane. Tested before any is read: an `Option` made
+    /// of each cost setup 19 instructions a triangle in copies.
+    #[inline(always)]
+    pub fn window_corners(&self, idx: &[usize; 3]) -> Option<[WindowVertex; 3]> {
+        let [a, b, c] = idx.map(|i| &self.window[i]);
+        if a.inside() && b.inside() && c.inside() {
+            Some([a.0, b.0, c.0])
+        } else {
+            None
+        }
+    }
+
     /// The clip position of world position `p` (one of the vertices'), as
     /// the vertex stage computed it: the same bits.
     #[inline(always)]

@@ -77,9 +77,9 @@ impl<'a> Band<'a> {
     /// is drawn (docs/profile.md, twenty-sixth round). The other buffers
     /// arrive zeroed, so a black background costs them nothing. The colour
     /// is written here, on the core that is about to draw the band and
-    /// while its depth rows are cleared, not for the
-    /// whole frame ahead of the walks: a frame's colour no longer leaves
-    /// the cache once as the background and comes back to be drawn over
+    /// while its depth rows are cleared, not for the whole frame ahead of
+    /// the walks: a frame's colour no longer leaves the cache once as the
+    /// background and comes back to be drawn over
     /// (docs/profile.md, twentieth round). Not `vec![0; n]` then a fill
     /// either: for a buffer this size the allocator hands back freed memory
     /// and zeroes it with one thread's memset, a serial pass over the frame
