@@ -1087,8 +1087,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         // One region for one thread (nothing to balance, nothing set up
         // twice); otherwise `REGIONS_PER_THREAD` for each.
         let threads = rayon::current_num_threads();
-        let bands_len = bands.len();
-        let per_region = if threads == 1 { bands_len } else { bands_len.div_ceil(REGIONS_PER_THREAD * threads) }.max(1);
+        let per_region = if threads == 1 { bands.len() } else { bands.len().div_ceil(REGIONS_PER_THREAD * threads) }.max(1);
         let mut glass_runs = glass_bands.as_mut().map(|g| g.chunks_mut(per_region));
         let mut regions: Vec<Region> = bands
             .chunks_mut(per_region)
@@ -1099,7 +1098,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         // Each band's region, looked up by binning: its two divisions a
         // triangle by the region's rows held 13% of binning's samples (Zen 2
         // divides in 14 to 45 cycles; docs/profile.md, twenty-seventh round).
-        let region_of_band: Vec<usize> = (0..bands_len).map(|b| b / per_region).collect();
+        let region_of_band: Vec<usize> = (0..band_count).map(|b| b / per_region).collect();
         // Per binning job, per region, the job's triangles that may cover the region's rows.
         let mut bins: Vec<Vec<Vec<u32>>> = Vec::new();
         let regions_len = regions.len();
