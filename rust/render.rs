@@ -404,12 +404,7 @@ impl Assembly<'_> {
             }
             return;
         }
-        let clip = idx.map(|i| self.verts.clip(self.posed.positions[i]));
-        if outside_frustum(&clip) {
-            return;
-        }
-        let mut poly = [ClipVertex { clip: DVec4::ZERO, bary: DVec3::ZERO }; MAX_CLIPPED];
-        let n = clip_triangle(&self.planes, &clip, &mut poly);
+        let Some((poly, n)) = self.clipped(&idx) else { return };
         let mut pieces = [Prepared::NONE; MAX_CLIPPED - 2];
         let mut count = 0;
         for k in 1..n.saturating_sub(1) {
@@ -423,6 +418,25 @@ impl Assembly<'_> {
         if count > 0 {
             self.emit(f, &idx, &pieces[..count], out);
         }
+    }
+
+    /// The triangle with corners `idx`, one that crosses a clip plane, clipped
+    /// to the frustum: a polygon and its corner count (fewer than 3 where
+    /// nothing is left); None where it lies wholly outside one plane.
+    /// Setup (`triangle`) and binning (`rows`) clip alike, so a triangle is
+    /// binned by the rows of the very polygon its pieces are cut from.
+    /// Inlined into each, as the code it replaced was: out of line, the
+    /// 306,176-triangle sphere's Gouraud frame (which clips nothing) took
+    /// 1.04x its time at two threads.
+    #[inline(always)]
+    fn clipped(&self, idx: &[usize; 3]) -> Option<([ClipVertex; MAX_CLIPPED], usize)> {
+        let clip = idx.map(|i| self.verts.clip(self.posed.positions[i]));
+        if outside_frustum(&clip) {
+            return None;
+        }
+        let mut poly = [ClipVertex { clip: DVec4::ZERO, bary: DVec3::ZERO }; MAX_CLIPPED];
+        let n = clip_triangle(&self.planes, &clip, &mut poly);
+        Some((poly, n))
     }
 
     /// Ask for what setting up triangle `f` reads of its vertices and its
@@ -474,12 +488,7 @@ impl Assembly<'_> {
         if let Some(v) = self.verts.window_corners(&idx) {
             return rows_covered(&v, h, self.cull);
         }
-        let clip = idx.map(|i| self.verts.clip(self.posed.positions[i]));
-        if outside_frustum(&clip) {
-            return None;
-        }
-        let mut poly = [ClipVertex { clip: DVec4::ZERO, bary: DVec3::ZERO }; MAX_CLIPPED];
-        let n = clip_triangle(&self.planes, &clip, &mut poly);
+        let (poly, n) = self.clipped(&idx)?;
         let mut win = [WindowVertex { x: 0, y: 0, z: 0.0, inv_w: 0.0 }; MAX_CLIPPED];
         for (out, v) in win.iter_mut().zip(&poly[..n]) {
             *out = to_window(v.clip, w, h as f64);
