@@ -19,6 +19,11 @@ checked against them: a full-screen Phong sphere within 2x of the shading
 floor; the bunny at 1080p in Phong within 2x of clear + the floor's cost for
 the bunny's covered pixels + its setup cost.
 
+Then VTK (``vtk_peer.py``; ``pip install vtk``) on the same cells, where it
+is installed: in a process of its own, raster's and VTK's runs interleaved
+there, with the mean difference of the two 8-bit images. Where VTK is
+missing its section says why.
+
 Then the instruction sets of the vertex stage, setup and the span loop: the same 1080p cells with the
 run-time AVX2 dispatch and with ``RASTER_SIMD=baseline`` (SSE2, what the
 default build targets), each in a fresh process.
@@ -151,6 +156,48 @@ def isa_child(threads: int, warmup: int, runs: int) -> Dict[str, float]:
     return times
 
 
+def vtk_child(threads: int, warmup: int, runs: int) -> Dict[str, Any]:
+    """Every cell in raster and in VTK, their runs interleaved (VTK's GL
+    context needs a process without moderngl's)."""
+    import numpy as np
+    import raster
+    import raster.peers
+    import vtk_peer
+
+    try:
+        modules = vtk_peer.load(threads)
+    except vtk_peer.VtkUnavailable as e:
+        return {"why": str(e)}
+    out: Dict[str, Any] = {"version": vtk_peer.version(modules), "rows": []}
+    for label, (kind, arg) in MESHES:
+        mesh = build(kind, arg)
+        if mesh is None:
+            continue
+        cells = []
+        for (w, h), shading in CELLS:
+            camera = raster.Camera.fit(mesh, aspect=w / h)
+            scene = raster.Scene(lights=[key_light(camera)])
+            scene.add(mesh)
+            cull = raster.peers.hidden_back_faces_culled(scene, camera, w, h)
+            vtk_fn = vtk_peer.frame_fn(modules, mesh, scene, raster.peers.mesh_material(mesh, None), camera, w, h, shading, cull)
+            ours_fn = lambda: np.asarray(scene.render(camera, w, h, shading=shading, threads=threads))  # noqa: E731
+            ours_t, vtk_t = timed_each([ours_fn, vtk_fn], warmup, runs)
+            diff = np.abs(ours_fn().astype(int) - vtk_fn().astype(int))
+            cells.append({"raster_ms": statistics.median(ours_t), "vtk_ms": statistics.median(vtk_t), "mean_levels": float(diff.mean()), "within_one": float((diff <= 1).mean())})
+        out["rows"].append({"mesh": label, "cells": cells})
+    return out
+
+
+def run_vtk(threads: int, warmup: int, runs: int) -> Dict[str, Any]:
+    """`vtk_child` in a fresh process; a failed one is reported, not raised."""
+    cmd = [sys.executable, __file__, "--vtk-child", "--threads", str(threads), "--runs", str(runs), "--warmup", str(warmup)]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        last = (done.stderr.strip().splitlines() or [f"exit status {done.returncode}"])[-1]
+        return {"why": f"the VTK process failed: {last}"}
+    return json.loads(done.stdout)
+
+
 def run_isa(threads: int, warmup: int, runs: int, simd: Optional[str], library: Optional[Path] = None) -> Dict[str, float]:
     """The 1080p cells in a fresh process: with `simd` as RASTER_SIMD, or
     with the raster package's extension replaced by `library` (a build with
@@ -174,7 +221,7 @@ def run_isa(threads: int, warmup: int, runs: int, simd: Optional[str], library: 
     return json.loads(done.stdout)
 
 
-def report(args: argparse.Namespace, data: Dict[str, Any], isa: Dict[str, Dict[str, float]], started: str, load_before: str) -> str:
+def report(args: argparse.Namespace, data: Dict[str, Any], vtk: Dict[str, Any], isa: Dict[str, Dict[str, float]], started: str, load_before: str) -> str:
     t = args.threads
     lines = [
         "# raster against llvmpipe, and against this machine's floors",
@@ -243,6 +290,22 @@ def report(args: argparse.Namespace, data: Dict[str, Any], isa: Dict[str, Dict[s
                 f"  The dry run sets up all {c['drawn']:,} triangles that reach the screen; the frame's coarse depth "
                 f"dropped {c['occluded']:,} of them as hidden before set-up, so its own setup is smaller than the bound's."
             )
+    lines += ["", "## raster against VTK (ms per frame, raster vs VTK, and VTK / raster; a process of its own, the two interleaved)", ""]
+    if "why" in vtk:
+        lines.append(f"VTK skipped: {vtk['why']}.")
+    else:
+        lines += [
+            f"VTK {vtk['version']} (`vtk_peer.py`: a `vtkPolyDataMapper` with the mesh's vertex normals, one positional light, "
+            f"off-screen through EGL on Mesa's llvmpipe, `LP_NUM_THREADS={t}`, no multisampling, readback into NumPy included).",
+            "",
+            "| mesh (triangles) | " + " | ".join(f"{w}x{h} {s}" for (w, h), s in CELLS) + " |",
+            "|---|" + "---:|" * len(CELLS),
+        ]
+        for row in vtk["rows"]:
+            lines.append(f"| {row['mesh']} | " + " | ".join(f"{c['raster_ms']:.1f} vs {c['vtk_ms']:.1f}: **{c['vtk_ms'] / c['raster_ms']:.2f}x**" for c in row["cells"]) + " |")
+        lines += ["", "Difference of the two 8-bit images, per cell (mean level difference; share of channel values within 1 level). VTK lights by its own shaders, not SPEC.md's, and per fragment in Gouraud as in Phong:", ""]
+        for row in vtk["rows"]:
+            lines.append(f"- {row['mesh']}: " + "; ".join(f"{w}x{h} {s}: {c['mean_levels']:.2f}, {100 * c['within_one']:.2f}%" for c, ((w, h), s) in zip(row["cells"], CELLS)))
     lines += [
         "",
         "## The instruction set of the vertex stage, setup and the span loop (1920x1080, ms; each column a fresh process)",
@@ -267,20 +330,25 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--runs", type=int, default=7)
     p.add_argument("--warmup", type=int, default=2)
-    p.add_argument("--no-peers", action="store_true", help="leave llvmpipe out")
+    p.add_argument("--no-peers", action="store_true", help="leave llvmpipe and VTK out")
     p.add_argument("--native-lib", type=Path, help="also time this build of the extension (e.g. built with RUSTFLAGS='-C target-cpu=native')")
     p.add_argument("--native-lib-command", default="RUSTFLAGS='-C target-cpu=native' cargo build --release --lib --features python,pyo3/extension-module", help=argparse.SUPPRESS)
     p.add_argument("--isa-child", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--vtk-child", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.isa_child:
         print(json.dumps(isa_child(args.threads, args.warmup, args.runs)))
         return 0
+    if args.vtk_child:
+        print(json.dumps(vtk_child(args.threads, args.warmup, args.runs)))
+        return 0
     started, load_before = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"), load_average()
     data = measure(args.threads, args.warmup, args.runs, not args.no_peers)
+    vtk = run_vtk(args.threads, args.warmup, args.runs) if not args.no_peers else {"why": "--no-peers"}
     isa = {"auto": run_isa(args.threads, args.warmup, args.runs, None), "baseline": run_isa(args.threads, args.warmup, args.runs, "baseline")}
     if args.native_lib:
         isa["native"] = run_isa(args.threads, args.warmup, args.runs, None, args.native_lib)
-    text = report(args, data, isa, started, load_before)
+    text = report(args, data, vtk, isa, started, load_before)
     Path(args.out).write_text(text)
     print(text)
     return 0
