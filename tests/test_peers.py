@@ -31,15 +31,32 @@ def test_light_arrays():
     assert np.allclose(a["light_position"][0], [1, 2, 3, 1]) and np.allclose(a["light_position"][1], [0, 0, 1, 0])
     assert np.allclose(a["light_attenuation"][0], [1, 0.5, 0.25]) and a["light_range"][0] == 4.0 and a["light_range"][1] < 0
     assert np.allclose(a["light_diffuse"][0], 0.5) and np.allclose(a["light_ambient"][1], 0.1)
-    assert a["light_position"].shape == (peers.MAX_LIGHTS, 4)
+    assert a["light_position"].shape == (2, 4)  # a slot a light: the program's arrays are as long
+    assert peers.light_arrays([])["light_position"].shape == (1, 4)  # GLSL has no empty arrays
 
 
 def test_shader_sources_put_the_lighting_where_it_runs():
+    lighting = peers.Lighting(1, True, True, False)
     for shading in ("flat", "gouraud"):
-        vertex, fragment = peers.shader_sources(shading)
+        vertex, fragment = peers.shader_sources(shading, lighting)
         assert "vec3 shade(" in vertex and "vec3 shade(" not in fragment
-    vertex, fragment = peers.shader_sources("phong")
+    vertex, fragment = peers.shader_sources("phong", lighting)
     assert "vec3 shade(" in fragment and "vec3 shade(" not in vertex
+
+
+def test_programs_are_made_for_the_scene_lighting():
+    """The light count and switches are constants; attenuation is compiled in
+    only where some point light has it or a range."""
+    plain = raster.PointLight((1, 2, 3))
+    assert peers.Lighting.of([plain], True, True) == peers.Lighting(1, True, True, False)
+    assert peers.Lighting.of([plain, raster.DirectionalLight((0, 0, -1))], False, False) == peers.Lighting(2, False, False, False)
+    assert peers.Lighting.of([raster.PointLight((1, 2, 3), attenuation=(1, 0.1, 0))], True, True).attenuated
+    assert peers.Lighting.of([raster.PointLight((1, 2, 3), range=5.0)], True, True).attenuated
+    assert not peers.Lighting.of([raster.DirectionalLight((0, 0, -1))], True, True).attenuated
+    glsl = peers.Lighting(3, False, True, True).glsl()
+    for line in ("const int NUM_LIGHTS = 3;", "const int LIGHT_SLOTS = 3;", "const bool local_viewer = false;", "const bool blinn = true;", "const bool attenuated = true;"):
+        assert line in glsl, line
+    assert "const int LIGHT_SLOTS = 1;" in peers.Lighting(0, True, True, False).glsl()
 
 
 def test_missing_moderngl_is_a_clear_error(monkeypatch):
@@ -80,7 +97,32 @@ def test_llvmpipe_draws_what_raster_draws(gl, shading, specular):
     the pixels. Flat shading may differ more at a few pixels where a back face
     and a front face meet at the silhouette and the depth tests (24-bit in GL)
     pick differently. The 8-bit frame is the clamped one."""
-    scene, camera = sphere_scene(), raster.Camera.perspective((0.5, 0.9, 3.6), fov=40.0, near=0.5, far=20.0)
+    assert_llvmpipe_agrees(gl, sphere_scene(), raster.Camera.perspective((0.5, 0.9, 3.6), fov=40.0, near=0.5, far=20.0), shading, specular)
+
+
+@pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
+@pytest.mark.parametrize(
+    "lights, orthographic",
+    [
+        ([raster.PointLight((2.0, 3.0, 4.0))], False),  # unattenuated: no attenuation compiled in
+        ([raster.PointLight((2.0, 3.0, 4.0), range=6.0), raster.DirectionalLight((-1.0, -0.5, -1.0), diffuse=0.4)], False),
+        ([raster.DirectionalLight((-1.0, -0.5, -1.0))], True),  # no local viewer
+        ([], False),  # ambient alone: no light loop
+    ],
+)
+def test_llvmpipe_programs_made_for_each_lighting_draw_what_raster_draws(gl, shading, lights, orthographic):
+    """Each program the peer compiles for a scene's lighting (`Lighting`), with
+    the same tolerances as the test above."""
+    scene = raster.Scene(lights=lights, ambient=0.15)
+    scene.add(raster.Mesh.uv_sphere(1.0, 24, 12), raster.Material(kd=(0.75, 0.45, 0.3), ks=0.6, shininess=100))
+    if orthographic:
+        camera = raster.Camera.orthographic((0.5, 0.9, 3.6), height=2.6, near=0.5, far=20.0)
+    else:
+        camera = raster.Camera.perspective((0.5, 0.9, 3.6), fov=40.0, near=0.5, far=20.0)
+    assert_llvmpipe_agrees(gl, scene, camera, shading, "blinn")
+
+
+def assert_llvmpipe_agrees(gl, scene, camera, shading, specular):
     w, h = 160, 120
     ours = scene.render(camera, w, h, shading=shading, specular=specular, linear=True, depth=True)
     glscene = gl.scene(scene)

@@ -11,6 +11,14 @@ shaders that implement SPEC.md's lighting for the three shading modes:
 * phong: the world position and the normal are interpolated, renormalised
   and lit per fragment.
 
+Each program is compiled for the scene it draws (:class:`Lighting`): the
+number of lights, the local-viewer and Blinn switches and whether any point
+light is attenuated are constants, not uniforms, so that llvmpipe's JIT
+runs no loop, branch or attenuation the scene does not need. A general
+shader (up to eight lights, all of it uniforms) drew the same images of
+issue 6's scenes in 1.00x to 1.54x the time (docs/profile.md,
+twenty-eighth round).
+
 The viewer vector is explicit (``normalize(eye - P)`` with the local viewer,
 the camera's +z axis without), attributes are interpolated perspective-
 correctly (GL's default ``smooth``), depth is tested ``less``. The camera
@@ -40,7 +48,7 @@ import numpy as np
 
 from . import _raster
 
-__all__ = ["GLFrame", "GLScene", "Llvmpipe", "PeerUnavailable", "llvmpipe"]
+__all__ = ["GLFrame", "GLScene", "Lighting", "Llvmpipe", "PeerUnavailable", "llvmpipe"]
 
 MAX_LIGHTS = 8
 
@@ -66,24 +74,25 @@ class GLFrame:
 # ------------------------------------------------------------------ shaders
 
 LIGHTING_GLSL = """
-const int MAX_LIGHTS = %(max_lights)d;
+const int NUM_LIGHTS = %(num_lights)d;
+const int LIGHT_SLOTS = %(slots)d;     // the arrays' length: GLSL has no empty arrays
+const bool local_viewer = %(local_viewer)s;
+const bool blinn = %(blinn)s;
+const bool attenuated = %(attenuated)s;  // some point light has attenuation or a range
 uniform vec3 eye;              // camera position (local viewer)
 uniform vec3 view_axis;        // camera +z (infinite viewer)
-uniform bool local_viewer;
-uniform bool blinn;
 uniform vec3 global_ambient;
 uniform vec3 ka;
 uniform vec3 kd;
 uniform vec3 ks;
 uniform vec3 ke;
 uniform float shininess;
-uniform int num_lights;
-uniform vec4 light_position[MAX_LIGHTS];     // w = 1: point at xyz; w = 0: directional, xyz towards the light
-uniform vec3 light_diffuse[MAX_LIGHTS];
-uniform vec3 light_specular[MAX_LIGHTS];
-uniform vec3 light_ambient[MAX_LIGHTS];
-uniform vec3 light_attenuation[MAX_LIGHTS];  // c, l, q
-uniform float light_range[MAX_LIGHTS];       // < 0: no range
+uniform vec4 light_position[LIGHT_SLOTS];     // w = 1: point at xyz; w = 0: directional, xyz towards the light
+uniform vec3 light_diffuse[LIGHT_SLOTS];
+uniform vec3 light_specular[LIGHT_SLOTS];
+uniform vec3 light_ambient[LIGHT_SLOTS];
+uniform vec3 light_attenuation[LIGHT_SLOTS];  // c, l, q
+uniform float light_range[LIGHT_SLOTS];       // < 0: no range
 
 float glossy(float x) {
     // max(x, 0)^p, with 0^0 = 1 (GLSL leaves pow(0, 0) undefined)
@@ -94,7 +103,7 @@ float glossy(float x) {
 vec3 shade(vec3 P, vec3 N) {
     vec3 V = local_viewer ? normalize(eye - P) : view_axis;
     vec3 C = ke + ka * global_ambient;
-    for (int i = 0; i < num_lights; ++i) {
+    for (int i = 0; i < NUM_LIGHTS; ++i) {
         vec3 L = light_position[i].xyz;
         float A = 1.0;
         bool defined = true;
@@ -103,10 +112,12 @@ vec3 shade(vec3 P, vec3 N) {
             float d = length(to);
             defined = d > 0.0;
             L = defined ? to / d : vec3(0.0);
-            float dd = max(d, 1e-6);
-            vec3 att = light_attenuation[i];
-            A = 1.0 / (att.x + dd * (att.y + dd * att.z));
-            if (light_range[i] >= 0.0 && dd > light_range[i]) A = 0.0;
+            if (attenuated) {  // else every A is 1 / (1 + 0 d + 0 d^2) = 1, with no range
+                float dd = max(d, 1e-6);
+                vec3 att = light_attenuation[i];
+                A = 1.0 / (att.x + dd * (att.y + dd * att.z));
+                if (light_range[i] >= 0.0 && dd > light_range[i]) A = 0.0;
+            }
         }
         vec3 c = ka * light_ambient[i];
         float n_dot_l = dot(N, L);
@@ -126,7 +137,7 @@ vec3 shade(vec3 P, vec3 N) {
     }
     return C;
 }
-""" % {"max_lights": MAX_LIGHTS}
+"""
 
 VERTEX = {
     "flat": """
@@ -186,11 +197,38 @@ void main() { frag = vec4(shade(world_pos, normalize(normal)), 1.0); }
 }
 
 
-def shader_sources(shading: str) -> Tuple[str, str]:
-    """The (vertex, fragment) GLSL 3.30 sources of one shading mode."""
+@dataclass(frozen=True)
+class Lighting:
+    """What a program is compiled for: the scene's number of lights, the two
+    specular switches, and whether any point light is attenuated (or has a
+    range)."""
+
+    num_lights: int
+    local_viewer: bool
+    blinn: bool
+    attenuated: bool
+
+    @staticmethod
+    def of(lights, local_viewer: bool, blinn: bool) -> "Lighting":
+        attenuated = any(isinstance(light, _raster.PointLight) and (tuple(light.attenuation) != (1.0, 0.0, 0.0) or light.range is not None) for light in lights)
+        return Lighting(len(lights), bool(local_viewer), bool(blinn), attenuated)
+
+    def glsl(self) -> str:
+        flag = lambda b: "true" if b else "false"  # noqa: E731
+        return LIGHTING_GLSL % {
+            "num_lights": self.num_lights,
+            "slots": max(1, self.num_lights),
+            "local_viewer": flag(self.local_viewer),
+            "blinn": flag(self.blinn),
+            "attenuated": flag(self.attenuated),
+        }
+
+
+def shader_sources(shading: str, lighting: Lighting) -> Tuple[str, str]:
+    """The (vertex, fragment) GLSL 3.30 sources of one shading mode, for `lighting`."""
     header = "#version 330\n"
-    vertex = header + (LIGHTING_GLSL if shading != "phong" else "") + VERTEX[shading]
-    fragment = header + (LIGHTING_GLSL if shading == "phong" else "") + FRAGMENT[shading]
+    vertex = header + (lighting.glsl() if shading != "phong" else "") + VERTEX[shading]
+    fragment = header + (lighting.glsl() if shading == "phong" else "") + FRAGMENT[shading]
     return vertex, fragment
 
 
@@ -256,19 +294,21 @@ class GLScene:
                 }
             )
 
-    def _vao(self, part: dict, shading: str):
-        """The vertex array of one mesh for one shading mode (built once)."""
-        if shading not in part["vaos"]:
-            program = self.gl.program(shading)
+    def _vao(self, part: dict, shading: str, lighting: Lighting):
+        """The vertex array of one mesh for one shading mode and lighting (built once)."""
+        key = (shading, lighting)
+        if key not in part["vaos"]:
+            program = self.gl.program(shading, lighting)
+            # `skip_errors`: with no lights the compiler drops the normals, which nothing then reads.
             if shading == "flat":
                 layout = [(part["flat"], "3f 3f 3f", "in_pos", "in_centroid", "in_face")]
-                part["vaos"][shading] = self.gl.ctx.vertex_array(program, layout)
+                part["vaos"][key] = self.gl.ctx.vertex_array(program, layout, skip_errors=True)
             else:
                 layout = [(part["smooth"], "3f 3f", "in_pos", "in_normal")]
-                part["vaos"][shading] = self.gl.ctx.vertex_array(program, layout, index_buffer=part["index"], index_element_size=4)
-        return part["vaos"][shading]
+                part["vaos"][key] = self.gl.ctx.vertex_array(program, layout, index_buffer=part["index"], index_element_size=4, skip_errors=True)
+        return part["vaos"][key]
 
-    def _set_uniforms(self, program, camera, aspect, specular, local_viewer, material, clamp_vertex):
+    def _set_uniforms(self, program, camera, aspect, material, clamp_vertex):
         """The camera, lights and material uniforms of one draw."""
         mvp = camera.projection_matrix(aspect) @ camera.view_matrix()
         program["mvp"].write(mvp.T.astype("f4").tobytes())  # GL matrices are column-major
@@ -276,14 +316,11 @@ class GLScene:
         axis = eye - np.array(camera.target, dtype=np.float64)
         set_uniform(program, "eye", tuple(eye))
         set_uniform(program, "view_axis", tuple(axis / np.linalg.norm(axis)))
-        set_uniform(program, "local_viewer", bool(local_viewer))
-        set_uniform(program, "blinn", specular == "blinn")
         set_uniform(program, "clamp_vertex", bool(clamp_vertex))
         set_uniform(program, "global_ambient", tuple(self.scene.ambient))
         for name in ("ka", "kd", "ks", "ke"):
             set_uniform(program, name, tuple(getattr(material, name)))
         set_uniform(program, "shininess", float(material.shininess))
-        set_uniform(program, "num_lights", len(self.lights))
         arrays = light_arrays(self.lights)
         for name, values in arrays.items():
             if program.get(name, None) is not None:
@@ -325,9 +362,10 @@ class GLScene:
         ctx.depth_func = "<"
         background = tuple(self.scene.background)
         fbo.clear(*background, 0.0, depth=1.0)
+        lighting = Lighting.of(self.lights, local_viewer, specular == "blinn")
         for part in self.meshes:
-            vao = self._vao(part, shading)
-            self._set_uniforms(vao.program, camera, width / height, specular, local_viewer, part["material"], not linear)
+            vao = self._vao(part, shading, lighting)
+            self._set_uniforms(vao.program, camera, width / height, part["material"], not linear)
             vao.render(moderngl.TRIANGLES)
         if not linear:
             data = fbo.read(components=3, alignment=1)
@@ -352,12 +390,13 @@ def set_uniform(program, name: str, value) -> None:
 
 
 def light_arrays(lights) -> Dict[str, np.ndarray]:
-    """The lights as the shader's uniform arrays, padded to MAX_LIGHTS."""
-    position = np.zeros((MAX_LIGHTS, 4), dtype=np.float32)
-    colours = {name: np.zeros((MAX_LIGHTS, 3), dtype=np.float32) for name in ("light_diffuse", "light_specular", "light_ambient")}
-    attenuation = np.zeros((MAX_LIGHTS, 3), dtype=np.float32)
+    """The lights as the shader's uniform arrays, one slot each (one, unused, for no lights: `LIGHT_SLOTS`)."""
+    slots = max(1, len(lights))
+    position = np.zeros((slots, 4), dtype=np.float32)
+    colours = {name: np.zeros((slots, 3), dtype=np.float32) for name in ("light_diffuse", "light_specular", "light_ambient")}
+    attenuation = np.zeros((slots, 3), dtype=np.float32)
     attenuation[:, 0] = 1.0
-    light_range = np.full(MAX_LIGHTS, -1.0, dtype=np.float32)
+    light_range = np.full(slots, -1.0, dtype=np.float32)
     for i, light in enumerate(lights):
         if isinstance(light, _raster.DirectionalLight):
             to_light = -np.asarray(light.direction, dtype=np.float64)
@@ -383,15 +422,16 @@ class Llvmpipe:
         self.threads = threads
         self.renderer = ctx.info.get("GL_RENDERER", "?")
         self.version = ctx.info.get("GL_VERSION", "?")
-        self._programs: Dict[str, object] = {}
+        self._programs: Dict[Tuple[str, Lighting], object] = {}
         self._framebuffers: Dict[Tuple[int, int, bool], object] = {}
 
-    def program(self, shading: str):
-        """The compiled program of one shading mode (compiled once)."""
-        if shading not in self._programs:
-            vertex, fragment = shader_sources(shading)
-            self._programs[shading] = self.ctx.program(vertex_shader=vertex, fragment_shader=fragment)
-        return self._programs[shading]
+    def program(self, shading: str, lighting: Lighting):
+        """The compiled program of one shading mode for `lighting` (compiled once)."""
+        key = (shading, lighting)
+        if key not in self._programs:
+            vertex, fragment = shader_sources(shading, lighting)
+            self._programs[key] = self.ctx.program(vertex_shader=vertex, fragment_shader=fragment)
+        return self._programs[key]
 
     def framebuffer(self, width: int, height: int, linear: bool):
         """An offscreen colour (RGBA8, or RGBA32F for linear) and depth target, kept per size."""
