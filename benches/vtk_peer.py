@@ -115,5 +115,4 @@ def frame_fn(modules: Any, mesh: Any, scene: Any, material: Any, camera: Any, wi
         # GL's rows run bottom to top: the image's top row first, as raster's.
         return ns.vtk_to_numpy(pixels).reshape(height, width, 3)[::-1].copy()
 
-    frame.window = window  # type: ignore[attr-defined]  (kept alive with the function)
     return frame
