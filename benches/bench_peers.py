@@ -71,6 +71,16 @@ def build(kind: str, arg: Any) -> Any:
     return raster.Mesh.from_obj(path) if path.exists() else None
 
 
+def cell_scene(mesh: Any, w: int, h: int) -> Any:
+    """A cell's camera (the mesh fitted to a w x h frame) and scene (the mesh under `key_light`)."""
+    import raster
+
+    camera = raster.Camera.fit(mesh, aspect=w / h)
+    scene = raster.Scene(lights=[key_light(camera)])
+    scene.add(mesh)
+    return camera, scene
+
+
 def measure(threads: int, warmup: int, runs: int, peers: bool) -> Dict[str, Any]:
     """Every timing of this process: raster's cells, llvmpipe's, the floors."""
     import numpy as np
@@ -92,9 +102,7 @@ def measure(threads: int, warmup: int, runs: int, peers: bool) -> Dict[str, Any]
             out["rows"].append(row)
             continue
         for (w, h), shading in CELLS:
-            camera = raster.Camera.fit(mesh, aspect=w / h)
-            scene = raster.Scene(lights=[key_light(camera)])
-            scene.add(mesh)
+            camera, scene = cell_scene(mesh, w, h)
             cell = {"size": [w, h], "shading": shading}
             ours_fn = lambda: np.asarray(scene.render(camera, w, h, shading=shading, threads=threads))  # noqa: E731
             # Where raster culls the back faces no one can see (a closed mesh), llvmpipe culls them too.
@@ -141,7 +149,6 @@ def measure(threads: int, warmup: int, runs: int, peers: bool) -> Dict[str, Any]
 def isa_child(threads: int, warmup: int, runs: int) -> Dict[str, float]:
     """Raster's 1080p cells only (for the instruction-set table)."""
     import numpy as np
-    import raster
 
     times = {}
     for label, (kind, arg) in MESHES:
@@ -149,9 +156,7 @@ def isa_child(threads: int, warmup: int, runs: int) -> Dict[str, float]:
         if mesh is None:
             continue
         for shading in ("flat", "gouraud", "phong"):
-            camera = raster.Camera.fit(mesh, aspect=1920 / 1080)
-            scene = raster.Scene(lights=[key_light(camera)])
-            scene.add(mesh)
+            camera, scene = cell_scene(mesh, 1920, 1080)
             times[f"{label}|{shading}"] = median_ms(lambda: np.asarray(scene.render(camera, 1920, 1080, shading=shading, threads=threads)), warmup, runs)
     return times
 
@@ -175,9 +180,7 @@ def vtk_child(threads: int, warmup: int, runs: int) -> Dict[str, Any]:
             continue
         cells = []
         for (w, h), shading in CELLS:
-            camera = raster.Camera.fit(mesh, aspect=w / h)
-            scene = raster.Scene(lights=[key_light(camera)])
-            scene.add(mesh)
+            camera, scene = cell_scene(mesh, w, h)
             cull = raster.peers.hidden_back_faces_culled(scene, camera, w, h)
             vtk_fn = vtk_peer.frame_fn(modules, mesh, scene, raster.peers.mesh_material(mesh, None), camera, w, h, shading, cull)
             ours_fn = lambda: np.asarray(scene.render(camera, w, h, shading=shading, threads=threads))  # noqa: E731
