@@ -389,7 +389,41 @@ impl Real for Lanes {
         if p == 0.0 {
             return Lanes::splat(1.0);
         }
+        if p.fract() == 0.0 && p <= MAX_SQUARED_POWER {
+            return self.powi(p as u32);
+        }
         self.map(|x| pick(flag(x > 0.0), exp2(p * log2(x)), 0.0))
+    }
+}
+
+/// The largest whole exponent that `powf` computes by squaring: eight
+/// squarings at most. Its relative error is then below `p` half-ulps
+/// (1.5e-5 at 256, a 260th of a level on a colour of 1), against
+/// `exp2(p log2 x)`'s one division and two polynomials for any `p`.
+/// Glossiness is a whole number in most materials (MTL `Ns`, the default 32).
+const MAX_SQUARED_POWER: f32 = 256.0;
+
+impl Lanes {
+    /// `self^p` for a whole `p >= 1`, by squaring: `x^p` is the product of
+    /// the squarings `x^(2^k)` for the bits `k` set in `p` (a branch on the
+    /// bits, which every lane shares).
+    #[inline(always)]
+    fn powi(self, mut p: u32) -> Lanes {
+        let mut square = self;
+        while p & 1 == 0 {
+            square = square * square;
+            p >>= 1;
+        }
+        let mut power = square;
+        p >>= 1;
+        while p != 0 {
+            square = square * square;
+            if p & 1 == 1 {
+                power = power * square;
+            }
+            p >>= 1;
+        }
+        power
     }
 }
 
@@ -555,10 +589,6 @@ impl<T: Real> V3<T> {
     pub fn scale(self, s: T) -> V3<T> {
         V3 { x: self.x * s, y: self.y * s, z: self.z * s }
     }
-    #[inline(always)]
-    pub fn div(self, s: T) -> V3<T> {
-        V3 { x: self.x / s, y: self.y / s, z: self.z / s }
-    }
     /// Component-wise product with a constant colour.
     #[inline(always)]
     pub fn tint(self, c: Vec3) -> V3<T> {
@@ -683,19 +713,39 @@ mod tests {
 
     #[test]
     fn lane_powf_matches_libm_where_the_lighting_uses_it() {
-        // Bases in [0, 1] (cosines, spot ramps), exponents 0 to 1e4: the
-        // relative error is about ln 2 times the error of p log2(x), that is
-        // ln 2 p |log2 x| 2e-7, plus exp2's 3e-7: small where the lighting
-        // is bright (x near 1), larger only on values far below a level.
-        for p in [0.0f32, 0.5, 1.0, 2.0, 7.3, 32.0, 128.0, 1e4] {
+        // Bases in [0, 1] (cosines, spot ramps), exponents 0 to 1e4. Whole
+        // exponents up to 256 are squarings: each product rounds by half an
+        // ulp (6e-8) and the later squarings double what came before, so at
+        // most p half-ulps relative. Others: about ln 2 times the error of
+        // p log2(x), that is ln 2 p |log2 x| 2e-7, plus exp2's 3e-7: small
+        // where the lighting is bright (x near 1), larger only on values
+        // far below a level. Both within 1e-6 more relative (libm's own
+        // rounding), 1e-37 absolute (results in the subnormals).
+        for p in [0.0f32, 0.5, 1.0, 2.0, 3.0, 7.3, 32.0, 128.0, 255.0, 256.0, 257.0, 1e4] {
             let base = Lanes::from_fn(|k| [0.0, 1e-30, 0.01, 0.3, 0.71, 0.95, 0.999_9, 1.0][k]);
             let fast = base.powf(p);
             for k in 0..LANES {
                 let exact = base.lane(k).powf(p);
-                let tol = exact * (0.7 * p * base.lane(k).max(1e-30).log2().abs() * 2.4e-7 + 1e-6) + 1e-37;
+                let relative = if p.fract() == 0.0 && p <= MAX_SQUARED_POWER { p * 6e-8 } else { 0.7 * p * base.lane(k).max(1e-30).log2().abs() * 2.4e-7 };
+                let tol = exact * (relative + 1e-6) + 1e-37;
                 assert!((fast.lane(k) - exact).abs() <= tol, "{}^{p} = {} vs {exact}", base.lane(k), fast.lane(k));
             }
         }
+    }
+
+    #[test]
+    fn whole_powers_are_squarings_and_others_are_not() {
+        // The squaring path gives x^3 as x * x^2 exactly, the same products
+        // in the same order; exp2(3 log2 x) rounds otherwise for some of
+        // these x, so this fails if whole powers took that path.
+        let xs = Lanes::from_fn(|k| 0.61 + 0.047 * k as f32);
+        let cubes = xs.powf(3.0);
+        let by_hand = |k: usize| xs.lane(k) * (xs.lane(k) * xs.lane(k));
+        assert!((0..LANES).all(|k| cubes.lane(k) == by_hand(k)), "{cubes:?}");
+        assert!((0..LANES).any(|k| exp2(3.0 * log2(xs.lane(k))) != by_hand(k)));
+        // p = 1 is x itself (a spot light's default falloff).
+        assert_eq!(Lanes::splat(0.3).powf(1.0).lane(0), 0.3);
+        assert_eq!(Lanes::splat(0.0).powf(5.0).lane(0), 0.0);
     }
 
     #[test]

@@ -149,14 +149,16 @@ fn attenuated<T: Real>(att: &Attenuation, range: f32, d: T) -> T {
     }
 }
 
-/// The vector from `p` towards `position`, over its length, and the length:
-/// a unit vector where they do not coincide (and NaN where they do, which
-/// the caller masks by `d > 0`).
+/// The vector from `p` towards `position`, times the reciprocal of its
+/// length (one division, not three: divisions and square roots share one
+/// unit, which limited the per-pixel lighting, docs/profile.md,
+/// twenty-ninth round), and the length: a unit vector where they do not
+/// coincide (and NaN where they do, which the caller masks by `d > 0`).
 #[inline(always)]
 fn towards<T: Real>(position: Vec3, p: V3<T>) -> (V3<T>, T) {
     let to = V3::splat(position) - p;
     let d = to.dot(to).sqrt();
-    (to.div(d), d)
+    (to.scale(T::splat(1.0) / d), d)
 }
 
 #[cfg(test)]
@@ -237,6 +239,7 @@ mod tests {
         // per-point one (f32, libm powf) at random points, normals and viewers,
         // for every light type, both lobes, and glossiness from 0 to 500.
         // They differ only by the lanes' powf (3e-7 relative where bright,
+        // or for the whole 1 and 64, squarings, p half-ulps: 4e-6 at 64,
         // lanes.rs), so 2e-5 relative with a floor of 1e-6 (a 400th of a level).
         use crate::lanes::{Lanes, LANES};
         let mut rng = crate::test_rng::XorShift(0x2545f4914f6cdd1d);

@@ -65,7 +65,7 @@ impl ShadeContext<'_> {
     }
 
     /// `light` of many points, `LANES` of one material at a time (the lanes'
-    /// lighting, whose powf is within 3e-7 of libm's): setup's batches, flat's
+    /// lighting, whose powf is within 1.5e-5 of libm's): setup's batches, flat's
     /// centroids and Gouraud's vertices. `input(k)` is point k's material,
     /// position, unit normal and tint (read only where `tinted`), or None for
     /// a point not to light; `output(k, colour)` receives the others.
@@ -373,7 +373,7 @@ pub fn pixel_normal(t: &Triangle, b: &[Lanes; 3]) -> V3<Lanes> {
     let n = mix(&t.b, b);
     let len2 = n.dot(n);
     let usable = len2.gt(Lanes::splat(MIN_NORMAL_LENGTH2)) & len2.is_finite();
-    V3::select(usable, n.div(len2.sqrt()), V3::splat(t.face_normal))
+    V3::select(usable, n.scale(Lanes::splat(1.0) / len2.sqrt()), V3::splat(t.face_normal))
 }
 
 /// The pixels' world positions, from their planes.
