@@ -5,9 +5,10 @@ For each mesh and cell (512x512 Phong; 1920x1080 flat, Gouraud, Phong) it
 times ``Scene.render`` from Python up to the NumPy array in hand, and
 llvmpipe (``raster.peers``: moderngl over headless EGL, GLSL implementing
 SPEC.md, readback into NumPy included) with ``LP_NUM_THREADS`` equal to
-raster's thread count; median of warm runs each (the two interleaved run by
-run, so that a shared machine's drift falls on both), and the ratio llvmpipe /
-raster (above 1: raster is faster). Where Mesa is missing the llvmpipe
+raster's thread count; median of warm runs each (the two taking turns,
+``BLOCK`` runs at a time after an untimed one, so that a shared machine's
+drift falls on both and every timed frame follows one of the same
+renderer's), and the ratio llvmpipe / raster (above 1: raster is faster). Where Mesa is missing the llvmpipe
 columns say why and the rest still runs.
 
 Floors, same process: a clear (``render`` of a scene with no meshes: the
@@ -20,8 +21,8 @@ floor; the bunny at 1080p in Phong within 2x of clear + the floor's cost for
 the bunny's covered pixels + its setup cost.
 
 Then VTK (``vtk_peer.py``; ``pip install vtk``) on the same cells, where it
-is installed: in a process of its own, raster's and VTK's runs interleaved
-there, with the mean difference of the two 8-bit images. Where VTK is
+is installed: in a process of its own, raster's and VTK's runs taking turns
+likewise there, with the mean difference of the two 8-bit images. Where VTK is
 missing its section says why.
 
 Then the instruction sets of the vertex stage, setup and the span loop: the same 1080p cells with the
@@ -56,6 +57,9 @@ MESHES = [
     ("Armadillo, 345,944", ("obj", "armadillo.obj")),
 ]
 CELLS = [((512, 512), "phong"), ((1920, 1080), "flat"), ((1920, 1080), "gouraud"), ((1920, 1080), "phong")]
+# How many timed runs each renderer takes at its turn, after an untimed one:
+# a frame drawn just after the other renderer's is not warm (`timed_each`).
+BLOCK = 3
 
 
 def median_ms(fn: Callable[[], Any], warmup: int, runs: int) -> float:
@@ -113,7 +117,7 @@ def measure(threads: int, warmup: int, runs: int, peers: bool) -> Dict[str, Any]
             else:
                 glscene = gl.scene(scene)
                 # Interleaved, so that the machine's drift falls on both alike.
-                ours_t, gl_t = timed_each([ours_fn, lambda: glscene.render(camera, w, h, shading=shading, cull_back_faces=cull)], warmup, runs)
+                ours_t, gl_t = timed_each([ours_fn, lambda: glscene.render(camera, w, h, shading=shading, cull_back_faces=cull)], warmup, runs, BLOCK)
                 cell["raster_ms"], cell["gl_ms"] = statistics.median(ours_t), statistics.median(gl_t)
                 ours, theirs = scene.render(camera, w, h, shading=shading, threads=threads).rgb, glscene.render(camera, w, h, shading=shading, cull_back_faces=cull).rgb
                 cell["max_levels_vs_gl"] = int(np.abs(ours.astype(int) - theirs.astype(int)).max())
@@ -162,7 +166,7 @@ def isa_child(threads: int, warmup: int, runs: int) -> Dict[str, float]:
 
 
 def vtk_child(threads: int, warmup: int, runs: int) -> Dict[str, Any]:
-    """Every cell in raster and in VTK, their runs interleaved (VTK's GL
+    """Every cell in raster and in VTK, their runs taking turns (VTK's GL
     context needs a process without moderngl's)."""
     import numpy as np
     import raster
@@ -184,7 +188,7 @@ def vtk_child(threads: int, warmup: int, runs: int) -> Dict[str, Any]:
             cull = raster.peers.hidden_back_faces_culled(scene, camera, w, h)
             vtk_fn = vtk_peer.frame_fn(modules, mesh, scene, raster.peers.mesh_material(mesh, None), camera, w, h, shading, cull)
             ours_fn = lambda: np.asarray(scene.render(camera, w, h, shading=shading, threads=threads))  # noqa: E731
-            ours_t, vtk_t = timed_each([ours_fn, vtk_fn], warmup, runs)
+            ours_t, vtk_t = timed_each([ours_fn, vtk_fn], warmup, runs, BLOCK)
             diff = np.abs(ours_fn().astype(int) - vtk_fn().astype(int))
             cells.append({"raster_ms": statistics.median(ours_t), "vtk_ms": statistics.median(vtk_t), "mean_levels": float(diff.mean()), "within_one": float((diff <= 1).mean())})
         out["rows"].append({"mesh": label, "cells": cells})
@@ -237,7 +241,7 @@ def report(args: argparse.Namespace, data: Dict[str, Any], vtk: Dict[str, Any], 
         f"- OS: {platform.platform()}; Python {platform.python_version()}",
         f"- raster: git {git_revision()}",
         f"- llvmpipe: {data['gl'] or 'not measured: ' + str(data['gl_why'])}",
-        f"- Threads: raster `threads={t}`, llvmpipe `LP_NUM_THREADS={t}`; median of {args.runs} warm runs after {args.warmup} warm-up(s), raster's and llvmpipe's interleaved",
+        f"- Threads: raster `threads={t}`, llvmpipe `LP_NUM_THREADS={t}`; median of {args.runs} warm runs after {args.warmup} warm-up(s), raster's and llvmpipe's taking turns, {BLOCK} at a time after an untimed one",
         f"- Started {started}; load average before {load_before}, after {load_average()}",
         "",
         "## Milliseconds per frame, and llvmpipe / raster (above 1: raster is faster; issue 6 asks for 3)",
@@ -293,7 +297,7 @@ def report(args: argparse.Namespace, data: Dict[str, Any], vtk: Dict[str, Any], 
                 f"  The dry run sets up all {c['drawn']:,} triangles that reach the screen; the frame's coarse depth "
                 f"dropped {c['occluded']:,} of them as hidden before set-up, so its own setup is smaller than the bound's."
             )
-    lines += ["", "## raster against VTK (ms per frame, raster vs VTK, and VTK / raster; a process of its own, the two interleaved)", ""]
+    lines += ["", "## raster against VTK (ms per frame, raster vs VTK, and VTK / raster; a process of its own, the two taking turns likewise)", ""]
     if "why" in vtk:
         lines.append(f"VTK skipped: {vtk['why']}.")
     else:

@@ -57,9 +57,16 @@ def timed(fn: Callable[[], Any], warmup: int, runs: int) -> List[float]:
     return timed_each([fn], warmup, runs)[0]
 
 
-def timed_each(fns: Sequence[Callable[[], Any]], warmup: int, runs: int) -> List[List[float]]:
+def timed_each(fns: Sequence[Callable[[], Any]], warmup: int, runs: int, block: int = 1) -> List[List[float]]:
     """``timed`` for several functions, their runs interleaved (a, b, a, b, ...),
-    so that a shared machine's drift in speed falls on all of them alike."""
+    so that a shared machine's drift in speed falls on all of them alike.
+
+    With ``block`` > 1 they take turns ``block`` runs at a time, each turn
+    after one untimed call, so that every timed call follows a call of the
+    same function: warm. Two renderers interleaved call by call each draw
+    after the other's frame, whose threads and data have taken the cores and
+    caches (docs/profile.md, twenty-ninth round: raster's frame took 1.03x
+    to 1.28x as long after llvmpipe's as after its own)."""
     for _ in range(warmup):
         for fn in fns:
             fn()
@@ -68,11 +75,14 @@ def timed_each(fns: Sequence[Callable[[], Any]], warmup: int, runs: int) -> List
     gc.disable()
     try:
         times: List[List[float]] = [[] for _ in fns]
-        for _ in range(runs):
+        while len(times[0]) < runs:
             for fn, out in zip(fns, times):
-                t0 = time.perf_counter_ns()
-                fn()
-                out.append((time.perf_counter_ns() - t0) / 1e6)
+                if block > 1:
+                    fn()
+                for _ in range(min(block, runs - len(out))):
+                    t0 = time.perf_counter_ns()
+                    fn()
+                    out.append((time.perf_counter_ns() - t0) / 1e6)
     finally:
         if was_enabled:
             gc.enable()
