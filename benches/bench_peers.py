@@ -116,7 +116,7 @@ def measure(threads: int, warmup: int, runs: int, peers: bool) -> Dict[str, Any]
                 cell["raster_ms"] = median_ms(ours_fn, warmup, runs)
             else:
                 glscene = gl.scene(scene)
-                # Interleaved, so that the machine's drift falls on both alike.
+                # Taking turns, BLOCK warm runs at a time, so that the machine's drift falls on both alike.
                 ours_t, gl_t = timed_each([ours_fn, lambda: glscene.render(camera, w, h, shading=shading, cull_back_faces=cull)], warmup, runs, BLOCK)
                 cell["raster_ms"], cell["gl_ms"] = statistics.median(ours_t), statistics.median(gl_t)
                 ours, theirs = scene.render(camera, w, h, shading=shading, threads=threads).rgb, glscene.render(camera, w, h, shading=shading, cull_back_faces=cull).rgb
