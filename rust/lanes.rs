@@ -389,7 +389,7 @@ impl Real for Lanes {
         if p == 0.0 {
             return Lanes::splat(1.0);
         }
-        if p.fract() == 0.0 && p <= MAX_SQUARED_POWER {
+        if is_squared_power(p) {
             return self.powi(p as u32);
         }
         self.map(|x| pick(flag(x > 0.0), exp2(p * log2(x)), 0.0))
@@ -402,6 +402,14 @@ impl Real for Lanes {
 /// `exp2(p log2 x)`'s one division and two polynomials for any `p`.
 /// Glossiness is a whole number in most materials (MTL `Ns`, the default 32).
 const MAX_SQUARED_POWER: f32 = 256.0;
+
+/// Whether `powf` computes `x^p` by squaring: a whole `p` from 1 to
+/// `MAX_SQUARED_POWER` (`powi`'s loop needs a bit set: a `p` below 1 that
+/// converted to 0 would never end it).
+#[inline(always)]
+fn is_squared_power(p: f32) -> bool {
+    (1.0..=MAX_SQUARED_POWER).contains(&p) && p.fract() == 0.0
+}
 
 impl Lanes {
     /// `self^p` for a whole `p >= 1`, by squaring: `x^p` is the product of
@@ -585,6 +593,17 @@ impl<T: Real> V3<T> {
     pub fn dot(self, o: V3<T>) -> T {
         self.x * o.x + self.y * o.y + self.z * o.z
     }
+    /// One over the length, as glam's `normalize` takes it: one division
+    /// and one square root, for three products (`unit`), not three divisions.
+    #[inline(always)]
+    pub fn rcp_length(self) -> T {
+        T::splat(1.0) / self.dot(self).sqrt()
+    }
+    /// The vector scaled to unit length (no check: the caller's vector is not zero).
+    #[inline(always)]
+    pub fn unit(self) -> V3<T> {
+        self.scale(self.rcp_length())
+    }
     #[inline(always)]
     pub fn scale(self, s: T) -> V3<T> {
         V3 { x: self.x * s, y: self.y * s, z: self.z * s }
@@ -726,7 +745,7 @@ mod tests {
             let fast = base.powf(p);
             for k in 0..LANES {
                 let exact = base.lane(k).powf(p);
-                let relative = if p.fract() == 0.0 && p <= MAX_SQUARED_POWER { p * 6e-8 } else { 0.7 * p * base.lane(k).max(1e-30).log2().abs() * 2.4e-7 };
+                let relative = if is_squared_power(p) { p * 6e-8 } else { 0.7 * p * base.lane(k).max(1e-30).log2().abs() * 2.4e-7 };
                 let tol = exact * (relative + 1e-6) + 1e-37;
                 assert!((fast.lane(k) - exact).abs() <= tol, "{}^{p} = {} vs {exact}", base.lane(k), fast.lane(k));
             }
@@ -746,6 +765,10 @@ mod tests {
         // p = 1 is x itself (a spot light's default falloff).
         assert_eq!(Lanes::splat(0.3).powf(1.0).lane(0), 0.3);
         assert_eq!(Lanes::splat(0.0).powf(5.0).lane(0), 0.0);
+        // Squarings from 1 to 256 only: below 1 (a negative whole exponent
+        // included, which `powi` would loop on forever) and past 256, the polynomial.
+        let squared: Vec<f32> = [-2.0, -0.0, 0.5, 1.0, 2.0, 255.0, 256.0, 257.0, 1e4].into_iter().filter(|&p| is_squared_power(p)).collect();
+        assert_eq!(squared, [1.0, 2.0, 255.0, 256.0]);
     }
 
     #[test]

@@ -39,7 +39,7 @@ impl Viewer {
         match *self {
             Viewer::Local(c) => {
                 let to = V3::splat(c) - p;
-                let rcp = T::splat(1.0) / to.dot(to).sqrt();
+                let rcp = to.rcp_length();
                 V3::select(rcp.is_finite() & rcp.gt(T::splat(0.0)), to.scale(rcp), V3::splat(Vec3::Z))
             }
             Viewer::Infinite(v) => V3::splat(v),
@@ -125,7 +125,7 @@ fn light_contribution<T: Real>(m: &Material, light: &Light, model: SpecularModel
             SpecularModel::Blinn => {
                 // glam's try_normalize of H, or no lobe where V + L = 0.
                 let h = v + l;
-                let rcp = T::splat(1.0) / h.dot(h).sqrt();
+                let rcp = h.rcp_length();
                 T::select(rcp.is_finite() & rcp.gt(zero), n.dot(h.scale(rcp)), zero)
             }
             SpecularModel::Phong => (n.scale(T::splat(2.0) * n_dot_l) - l).dot(v),

@@ -366,14 +366,24 @@ impl SpanShader<Triangle> for GouraudShader {
 /// (SPEC.md: it falls back to the face normal).
 const MIN_NORMAL_LENGTH2: f32 = 1e-12;
 
-/// Phong's per-pixel normal: the vertex normals interpolated with weights
-/// `b` and renormalised, the face normal where that vanishes.
+/// Phong's per-pixel normal: `pixel_direction` renormalised.
 #[inline(always)]
 pub fn pixel_normal(t: &Triangle, b: &[Lanes; 3]) -> V3<Lanes> {
+    pixel_direction(t, b).unit()
+}
+
+/// The direction of Phong's per-pixel normal: the vertex normals
+/// interpolated with weights `b`, the face normal where that vanishes; not
+/// yet of unit length. The queue renormalises it only when it lights a
+/// pixel (`PhongShader::light_queued`), so that a span step's division and
+/// square root serve the eight lanes of a lighting call, not the two or
+/// three lit lanes of a small triangle's step (docs/profile.md, thirtieth round).
+#[inline(always)]
+fn pixel_direction(t: &Triangle, b: &[Lanes; 3]) -> V3<Lanes> {
     let n = mix(&t.b, b);
     let len2 = n.dot(n);
     let usable = len2.gt(Lanes::splat(MIN_NORMAL_LENGTH2)) & len2.is_finite();
-    V3::select(usable, n.scale(Lanes::splat(1.0) / len2.sqrt()), V3::splat(t.face_normal))
+    V3::select(usable, n, V3::splat(t.face_normal))
 }
 
 /// The pixels' world positions, from their planes.
@@ -389,14 +399,14 @@ impl<const TINTED: bool, const TEXTURED: bool> SpanShader<Triangle> for PhongSha
     #[inline(always)]
     fn deferred(&self, t: &Triangle, px: &Pixels) -> Option<(u32, V3<Lanes>, V3<Lanes>)> {
         if !TINTED && !TEXTURED {
-            Some((t.material, pixel_position(px), pixel_normal(t, &px.b)))
+            Some((t.material, pixel_position(px), pixel_direction(t, &px.b)))
         } else {
             None
         }
     }
     #[inline(always)]
     fn light_queued<R: Real>(&self, material: u32, p: V3<R>, n: V3<R>) -> (V3<R>, V3<R>) {
-        let c = self.0.light_points(material, p, n, None);
+        let c = self.0.light_points(material, p, n.unit(), None);
         (c, c.clamp01())
     }
     #[inline(always)]

@@ -132,14 +132,17 @@ pub trait SpanShader<T>: Sync {
     /// Whether `deferred` gives any step to queue (plain Phong): only then
     /// does the walker keep the queue's books a triangle (`Deferred::begin_triangle`).
     const DEFERS: bool = false;
-    /// Plain Phong: the material, points and unit normals that a step
-    /// lights, for the walker to queue and light sixteen at a time
-    /// (`Deferred`); None, the default: the step is shaded at once.
+    /// Plain Phong: the material, points and normals (of any length:
+    /// `light_queued` makes them unit) that a step lights, for the walker
+    /// to queue and light sixteen at a time (`Deferred`); None, the
+    /// default: the step is shaded at once.
     #[inline(always)]
     fn deferred(&self, _tri: &T, _px: &Pixels) -> Option<(u32, V3<Lanes>, V3<Lanes>)> {
         None
     }
-    /// The colour, linear and clamped, of queued points. Only called for
+    /// The colour, linear and clamped, of queued points and the normals'
+    /// directions (lanes never queued hold stale or zero values, whose
+    /// colours are not written). Only called for
     /// points that `deferred` gave: a shader that gives none needs none.
     #[inline(always)]
     fn light_queued<R: Real>(&self, _material: u32, _p: V3<R>, _n: V3<R>) -> (V3<R>, V3<R>) {
