@@ -599,7 +599,8 @@ impl<T: Real> V3<T> {
     pub fn rcp_length(self) -> T {
         T::splat(1.0) / self.dot(self).sqrt()
     }
-    /// The vector scaled to unit length (no check: the caller's vector is not zero).
+    /// The vector scaled to unit length (no check: a zero vector gives NaN
+    /// lanes, whose results the caller must not use).
     #[inline(always)]
     pub fn unit(self) -> V3<T> {
         self.scale(self.rcp_length())
