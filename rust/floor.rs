@@ -34,9 +34,9 @@ impl ShadeInputs {
             let r2 = (x * x + y * y).min(1.0);
             let v = [x / (1.0 + r2).sqrt(), y / (1.0 + r2).sqrt(), ((1.0 - r2) / (1.0 + r2)).sqrt()];
             let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-            for c in 0..3 {
-                inputs.p[i / LANES][c][i % LANES] = v[c];
-                inputs.n[i / LANES][c][i % LANES] = v[c] / len;
+            for (c, &vc) in v.iter().enumerate() {
+                inputs.p[i / LANES][c][i % LANES] = vc;
+                inputs.n[i / LANES][c][i % LANES] = vc / len;
             }
         }
         inputs

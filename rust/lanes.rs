@@ -563,10 +563,11 @@ pub fn log2(x: f32) -> f32 {
 pub fn exp2(y: f32) -> f32 {
     const ROUND: f32 = 12_582_912.0;
     // max/min, not clamp: they vectorise (and y is never NaN here).
+    #[allow(clippy::manual_clamp)]
     let y = y.max(-127.0).min(128.0);
     let n = (y + ROUND) - ROUND;
     let f = y - n;
-    const C: [f32; 7] = [0.693_147_2, 0.240_226_5, 0.055_504_11, 0.009_618_129, 0.001_333_355_8, 1.540_353e-4, 1.525_273_4e-5];
+    const C: [f32; 7] = [std::f32::consts::LN_2, 0.240_226_5, 0.055_504_11, 0.009_618_129, 0.001_333_355_8, 1.540_353e-4, 1.525_273_4e-5];
     let f2 = f * f;
     let f4 = f2 * f2;
     let p = ((1.0 + f * C[0]) + f2 * (C[1] + f * C[2])) + f4 * ((C[3] + f * C[4]) + f2 * (C[5] + f * C[6]));

@@ -888,10 +888,15 @@ struct Region<'r, 'b> {
     /// touched, after the last mesh.
     unwritten: &'r mut [Option<Unwritten<'b>>],
     /// Per band, the columns its triangles may write depths in
-    /// (`usize::MAX..0` while none): all that the next render of this
+    /// (`NO_COLUMNS` while none): all that the next render of this
     /// size need clear (`SpareDepth`).
     depth_cols: Vec<Range<usize>>,
 }
+
+/// A band's depth columns before its first triangle: empty, and reversed so
+/// that the first triangle's `min` and `max` replace both ends.
+#[allow(clippy::reversed_empty_ranges)]
+const NO_COLUMNS: Range<usize> = usize::MAX..0;
 
 /// A band's colour rows, not yet written, and the columns of its depth rows
 /// that may not be far (`Band::clear`).
@@ -1102,7 +1107,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
             .chunks_mut(per_region)
             .zip(unwritten.chunks_mut(per_region))
             .enumerate()
-            .map(|(r, (run, unwritten))| Region { work: ChunkWork::new(r * per_region, run.len()), unwritten, depth_cols: vec![usize::MAX..0; run.len()], bands: run, glass: glass_runs.as_mut().and_then(|it| it.next()) })
+            .map(|(r, (run, unwritten))| Region { work: ChunkWork::new(r * per_region, run.len()), unwritten, depth_cols: vec![NO_COLUMNS; run.len()], bands: run, glass: glass_runs.as_mut().and_then(|it| it.next()) })
             .collect();
         // Each band's region, looked up by binning: its two divisions a
         // triangle by the region's rows held 13% of binning's samples (Zen 2

@@ -276,6 +276,9 @@ class GLScene:
                 raise PeerUnsupported("the GL peer implements point and directional lights, not spot lights")
         if len(self.lights) > MAX_LIGHTS:
             raise PeerUnsupported(f"the GL peer takes at most {MAX_LIGHTS} lights")
+        # The lights do not change: their programs' keys and uniform arrays are made once, not every frame.
+        self.lightings = {(lv, blinn): Lighting.of(self.lights, lv, blinn) for lv in (False, True) for blinn in (False, True)}
+        self.light_uniforms = light_arrays(self.lights)
         if any(not np.array_equal(m, np.eye(4)) for m in scene.transforms):
             raise PeerUnsupported("the GL peer draws meshes where they are, without instance transforms")
         ctx = gl.ctx
@@ -321,8 +324,7 @@ class GLScene:
         for name in ("ka", "kd", "ks", "ke"):
             set_uniform(program, name, tuple(getattr(material, name)))
         set_uniform(program, "shininess", float(material.shininess))
-        arrays = light_arrays(self.lights)
-        for name, values in arrays.items():
+        for name, values in self.light_uniforms.items():
             if program.get(name, None) is not None:
                 program[name].write(values.tobytes())
 
@@ -362,7 +364,7 @@ class GLScene:
         ctx.depth_func = "<"
         background = tuple(self.scene.background)
         fbo.clear(*background, 0.0, depth=1.0)
-        lighting = Lighting.of(self.lights, local_viewer, specular == "blinn")
+        lighting = self.lightings[(bool(local_viewer), specular == "blinn")]
         for part in self.meshes:
             vao = self._vao(part, shading, lighting)
             self._set_uniforms(vao.program, camera, width / height, part["material"], not linear)

@@ -137,6 +137,9 @@ impl CoarseDepth {
     /// vector, where the baseline takes two. Compiled for the baseline, the
     /// update was 6% of the bunny's Gouraud frame (docs/profile.md,
     /// eighteenth round).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 (`isa::Isa::Avx2`, detected at run time).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     pub fn update_avx2(&mut self, bands: &[Band]) {
@@ -148,6 +151,7 @@ impl CoarseDepth {
     /// every pixel there: every tile it meets holds nothing farther.
     /// Loops of their own: `RangeInclusive`'s iterator was left out of line.
     #[inline(always)]
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(a <= b)` is true for a NaN, as meant
     pub fn hides(&self, bands: RangeInclusive<usize>, first: usize, last: usize, nearest: f32) -> bool {
         let (t0, t1) = (first / TILE, last / TILE);
         let mut b = *bands.start();

@@ -420,7 +420,7 @@ pub struct Prepared {
 fn facing(v: &[WindowVertex; 3], cull_back: bool) -> Option<(i64, bool)> {
     let area = signed_area2(v);
     let front = area < 0;
-    (area != 0 && !(cull_back && !front)).then_some((area, front))
+    (area != 0 && (front || !cull_back)).then_some((area, front))
 }
 
 /// The lowest and highest window heights of `v`'s vertices (sub-pixel units).
@@ -582,6 +582,7 @@ impl Prepared {
     /// same). Inlined into setup, so that it is compiled for setup's
     /// instruction set.
     #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // one index over three rows and three outputs
     pub fn finish(&self, attrs: &[VertexAttributes; 3]) -> Setup {
         let (v, cov) = (&self.v, &self.coverage);
         let s = SUBPIXEL as f64;
