@@ -416,11 +416,14 @@ pub struct Prepared {
 
 /// A triangle's doubled signed area and whether it is front-facing; None
 /// where it is not drawn: zero area, or a back face culled.
+/// The test as first written: clippy's shorter form gave setup 39 more
+/// instructions (docs/profile.md, thirty-first round).
 #[inline(always)]
+#[allow(clippy::nonminimal_bool)]
 fn facing(v: &[WindowVertex; 3], cull_back: bool) -> Option<(i64, bool)> {
     let area = signed_area2(v);
     let front = area < 0;
-    (area != 0 && (front || !cull_back)).then_some((area, front))
+    (area != 0 && !(cull_back && !front)).then_some((area, front))
 }
 
 /// The lowest and highest window heights of `v`'s vertices (sub-pixel units).
