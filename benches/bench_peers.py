@@ -26,8 +26,10 @@ likewise there, with the mean difference of the two 8-bit images. Where VTK is
 missing its section says why.
 
 Then the instruction sets of the vertex stage, setup and the span loop: the same 1080p cells with the
-run-time AVX2 dispatch and with ``RASTER_SIMD=baseline`` (SSE2, what the
-default build targets), each in a fresh process.
+run-time dispatch (AVX2, and AVX-512 for Phong's span loop, where the CPU has
+them), with ``RASTER_SIMD=avx2`` where the CPU has AVX-512, and with
+``RASTER_SIMD=baseline`` (SSE2, what the default build targets), each in a
+fresh process.
 
     python benches/bench_peers.py --out docs/peers.md [--threads 2] [--runs 7] [--native-lib PATH]
 """
@@ -229,6 +231,8 @@ def run_isa(threads: int, warmup: int, runs: int, simd: Optional[str], library: 
 
 
 def report(args: argparse.Namespace, data: Dict[str, Any], vtk: Dict[str, Any], isa: Dict[str, Dict[str, float]], started: str, load_before: str) -> str:
+    import raster
+
     t = args.threads
     lines = [
         "# raster against llvmpipe, and against this machine's floors",
@@ -239,7 +243,7 @@ def report(args: argparse.Namespace, data: Dict[str, Any], vtk: Dict[str, Any], 
         "",
         f"- CPU: {cpu_model()}; {usable_cores()} usable cores; memory {mem_total()}",
         f"- OS: {platform.platform()}; Python {platform.python_version()}",
-        f"- raster: git {git_revision()}",
+        f"- raster: git {git_revision()}; instruction set `{raster._raster._instruction_set()}` (run-time dispatch, isa.rs)",
         f"- llvmpipe: {data['gl'] or 'not measured: ' + str(data['gl_why'])}",
         f"- Threads: raster `threads={t}`, llvmpipe `LP_NUM_THREADS={t}`; median of {args.runs} warm runs after {args.warmup} warm-up(s), raster's and llvmpipe's taking turns, {BLOCK} at a time after an untimed one",
         f"- Started {started}; load average before {load_before}, after {load_average()}",
@@ -317,15 +321,16 @@ def report(args: argparse.Namespace, data: Dict[str, Any], vtk: Dict[str, Any], 
         "",
         "## The instruction set of the vertex stage, setup and the span loop (1920x1080, ms; each column a fresh process)",
         "",
-        "| mesh | mode | AVX2 (run-time dispatch, the default) | SSE2 (`RASTER_SIMD=baseline`) | SSE2 / AVX2 |"
-        + (" `target-cpu=native` build | native / AVX2 |" if "native" in isa else ""),
-        "|---|---|---:|---:|---:|" + ("---:|---:|" if "native" in isa else ""),
+        f"| mesh | mode | run-time dispatch, the default (`{raster._raster._instruction_set()}`) | SSE2 (`RASTER_SIMD=baseline`) | SSE2 / default |"
+        + (" AVX2 (`RASTER_SIMD=avx2`) | AVX2 / default |" if "avx2" in isa else "")
+        + (" `target-cpu=native` build | native / default |" if "native" in isa else ""),
+        "|---|---|---:|---:|---:|" + ("---:|---:|" if "avx2" in isa else "") + ("---:|---:|" if "native" in isa else ""),
     ]
     for key, auto_ms in isa["auto"].items():
         mesh, mode = key.split("|")
         base = isa["baseline"][key]
-        native = f" {isa['native'][key]:.1f} | {isa['native'][key] / auto_ms:.2f} |" if "native" in isa else ""
-        lines.append(f"| {mesh} | {mode} | {auto_ms:.1f} | {base:.1f} | {base / auto_ms:.2f} |{native}")
+        more = "".join(f" {isa[k][key]:.1f} | {isa[k][key] / auto_ms:.2f} |" for k in ("avx2", "native") if k in isa)
+        lines.append(f"| {mesh} | {mode} | {auto_ms:.1f} | {base:.1f} | {base / auto_ms:.2f} |{more}")
     if "native" in isa:
         lines += ["", f"The native build: `{args.native_lib_command}`, its `libraster.so` loaded in place of the package's extension."]
     return "\n".join(lines) + "\n"
@@ -352,7 +357,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     started, load_before = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"), load_average()
     data = measure(args.threads, args.warmup, args.runs, not args.no_peers)
     vtk = run_vtk(args.threads, args.warmup, args.runs) if not args.no_peers else {"why": "--no-peers"}
+    import raster
+
     isa = {"auto": run_isa(args.threads, args.warmup, args.runs, None), "baseline": run_isa(args.threads, args.warmup, args.runs, "baseline")}
+    if raster._raster._instruction_set() == "avx512":
+        isa["avx2"] = run_isa(args.threads, args.warmup, args.runs, "avx2")
     if args.native_lib:
         isa["native"] = run_isa(args.threads, args.warmup, args.runs, None, args.native_lib)
     text = report(args, data, vtk, isa, started, load_before)

@@ -64,6 +64,13 @@ fn pass(inputs: &ShadeInputs, m: &Material, lights: &Lights, model: SpecularMode
     }
 }
 
+/// `pass` compiled for AVX-512, as Phong's span walk is (`Isa::Avx512`).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx512f,avx512vl,avx512bw,avx512dq")]
+fn pass_avx512(inputs: &ShadeInputs, m: &Material, lights: &Lights, model: SpecularModel, viewer: Viewer, rgb: &mut [u8], first: usize) {
+    pass(inputs, m, lights, model, viewer, rgb, first)
+}
+
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn pass_avx2(inputs: &ShadeInputs, m: &Material, lights: &Lights, model: SpecularModel, viewer: Viewer, rgb: &mut [u8], first: usize) {
@@ -81,7 +88,7 @@ pub fn time_shading(inputs: &ShadeInputs, m: &Material, lights: &Lights, model: 
             .map(|_| {
                 let start = Instant::now();
                 rgb.par_chunks_mut(3 * LANES * CHUNKS_PER_JOB).enumerate().for_each(|(j, out)| {
-                    on_isa!(isa, pass_avx2(inputs, m, lights, model, viewer, out, j * CHUNKS_PER_JOB), pass(inputs, m, lights, model, viewer, out, j * CHUNKS_PER_JOB))
+                    on_isa!(isa, pass_avx512(inputs, m, lights, model, viewer, out, j * CHUNKS_PER_JOB), pass_avx2(inputs, m, lights, model, viewer, out, j * CHUNKS_PER_JOB), pass(inputs, m, lights, model, viewer, out, j * CHUNKS_PER_JOB))
                 });
                 start.elapsed().as_secs_f64()
             })

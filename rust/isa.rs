@@ -10,20 +10,45 @@ pub enum Isa {
     Baseline,
     /// AVX2, chosen at run time where the CPU has it (x86-64 only).
     Avx2,
+    /// AVX2, with the span loops of the shaders lit per pixel (and the
+    /// shading floor) compiled for AVX-512 F, VL, BW and DQ: still eight
+    /// lanes of 256 bits, but 32 vector registers where AVX2 has 16. With
+    /// it the spheres' Phong frames took 0.93x to 0.98x their AVX2 time;
+    /// with every loop compiled so, Gouraud's frames took up to 1.15x theirs
+    /// (the walk's lane masks went through mask registers bit by bit), so
+    /// the rest stays AVX2 (docs/profile.md, thirty-second round).
+    Avx512,
 }
 
 impl Isa {
     /// The best the CPU runs, unless the environment variable `RASTER_SIMD`
-    /// is `baseline` (for benchmarks and tests of the dispatch). Read once.
+    /// is `baseline` or `avx2` (no higher: for benchmarks and tests of the
+    /// dispatch). Read once.
     pub fn detect() -> Isa {
         static ISA: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
-        *ISA.get_or_init(|| if std::env::var("RASTER_SIMD").is_ok_and(|v| v == "baseline") { Isa::Baseline } else { Isa::best() })
+        *ISA.get_or_init(|| match std::env::var("RASTER_SIMD").as_deref() {
+            Ok("baseline") => Isa::Baseline,
+            Ok("avx2") => Isa::best().min(Isa::Avx2),
+            _ => Isa::best(),
+        })
+    }
+
+    /// The lower of two instruction sets (each includes those before it).
+    fn min(self, other: Isa) -> Isa {
+        if (self as u8) <= (other as u8) {
+            self
+        } else {
+            other
+        }
     }
 
     /// The best instruction set this CPU runs.
     #[cfg(target_arch = "x86_64")]
     fn best() -> Isa {
-        if std::arch::is_x86_feature_detected!("avx2") {
+        use std::arch::is_x86_feature_detected as has;
+        if has!("avx2") && has!("avx512f") && has!("avx512vl") && has!("avx512bw") && has!("avx512dq") {
+            Isa::Avx512
+        } else if has!("avx2") {
             Isa::Avx2
         } else {
             Isa::Baseline
@@ -36,11 +61,25 @@ impl Isa {
 }
 
 /// `$avx2` (a call of a function compiled with `target_feature(enable =
-/// "avx2")`) where `$isa` is `Isa::Avx2`, `$baseline` otherwise: the one
-/// place the unsafe call into AVX2 code is made.
+/// "avx2")`) where `$isa` is `Isa::Avx2` or `Isa::Avx512`, `$baseline`
+/// otherwise; given a first call `$avx512` (of one compiled with
+/// `enable = "avx2,avx512f,avx512vl,avx512bw,avx512dq"`), that one where
+/// `$isa` is `Isa::Avx512`. The one
+/// place the unsafe call into AVX2 and AVX-512 code is made.
 macro_rules! on_isa {
     ($isa:expr, $avx2:expr, $baseline:expr) => {
         match $isa {
+            // SAFETY: Isa::Avx2 and Isa::Avx512 are only detected where the CPU has AVX2.
+            #[cfg(target_arch = "x86_64")]
+            $crate::isa::Isa::Avx2 | $crate::isa::Isa::Avx512 => unsafe { $avx2 },
+            _ => $baseline,
+        }
+    };
+    ($isa:expr, $avx512:expr, $avx2:expr, $baseline:expr) => {
+        match $isa {
+            // SAFETY: Isa::Avx512 is only detected where the CPU has AVX2 and those four AVX-512 sets.
+            #[cfg(target_arch = "x86_64")]
+            $crate::isa::Isa::Avx512 => unsafe { $avx512 },
             // SAFETY: Isa::Avx2 is only detected where the CPU has AVX2.
             #[cfg(target_arch = "x86_64")]
             $crate::isa::Isa::Avx2 => unsafe { $avx2 },

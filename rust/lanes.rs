@@ -6,8 +6,9 @@
 //! span of eight pixels compiles to vector code.
 //!
 //! No operation is fused (no `mul_add`): the image is then the same bit for
-//! bit whichever instruction set the span loop was compiled for (render.rs
-//! picks AVX2 at run time where the CPU has it, SSE2 otherwise).
+//! bit whichever instruction set the span loop was compiled for (isa.rs:
+//! AVX2 at run time where the CPU has it, AVX-512 for Phong's walk where it
+//! has that, SSE2 otherwise).
 
 use glam::Vec3;
 use std::ops::{Add, BitAnd, Div, Mul, Neg, Not, Sub};

@@ -1248,6 +1248,17 @@ fn _time_shading_floor(py: Python<'_>, width: usize, height: usize, light: [f32;
     .map_err(to_py)
 }
 
+/// For benchmarks and tests: the instruction set the hot loops run in
+/// (isa.rs, detected once; `RASTER_SIMD` caps it): "baseline", "avx2" or "avx512".
+#[pyfunction]
+fn _instruction_set() -> &'static str {
+    match crate::isa::Isa::detect() {
+        crate::isa::Isa::Baseline => "baseline",
+        crate::isa::Isa::Avx2 => "avx2",
+        crate::isa::Isa::Avx512 => "avx512",
+    }
+}
+
 #[pymodule]
 fn _raster(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyMaterial>()?;
@@ -1262,6 +1273,7 @@ fn _raster(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(py_write_png, m)?)?;
     m.add_function(wrap_pyfunction!(write_gif, m)?)?;
     m.add_function(wrap_pyfunction!(_time_shading_floor, m)?)?;
+    m.add_function(wrap_pyfunction!(_instruction_set, m)?)?;
     m.add("ObjError", m.py().get_type::<ObjError>())?;
     m.add("IOR_PRESETS", refraction::PRESETS.into_iter().collect::<std::collections::HashMap<_, _>>())?;
     Ok(())

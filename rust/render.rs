@@ -777,9 +777,9 @@ impl ShaderKind {
 /// Walk one band's opaque triangles with the shader of each triangle's mode:
 /// chosen once per run of triangles of one shader (a mesh of one material:
 /// the band's whole bin), never per pixel; each run's walk compiled for AVX2
-/// where `AVX2` (`walk`).
+/// where `AVX2`, and for AVX-512 where also `avx512` and its shader asks (`walk`).
 #[inline(always)]
-fn scan_band<const AVX2: bool>(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool) {
+fn scan_band<const AVX2: bool>(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool, avx512: bool) {
     let (phong, tinted) = (PhongShader::<false, false>(ctx), PhongShader::<true, false>(ctx));
     let (textured, both) = (PhongShader::<false, true>(ctx), PhongShader::<true, true>(ctx));
     let (textured_flat, textured_gouraud) = (TexturedShader::<false>(ctx), TexturedShader::<true>(ctx));
@@ -789,7 +789,7 @@ fn scan_band<const AVX2: bool>(bi: usize, band: &mut Band, chunks: &[ChunkWork],
     let mut next = tris.next();
     while let Some(first) = next {
         let kind = ShaderKind::of(first);
-        let (run, q) = (Run { first, rest: &mut tris, kind }, &mut queue);
+        let (run, q) = (Run { first, rest: &mut tris, kind, avx512 }, &mut queue);
         // Each walk returns the first triangle past its run.
         next = match kind {
             ShaderKind::Transparent => tris.find(|t| ShaderKind::of(t) != kind),
@@ -808,8 +808,8 @@ fn scan_band<const AVX2: bool>(bi: usize, band: &mut Band, chunks: &[ChunkWork],
 /// `scan_band` compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn scan_band_avx2(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool) {
-    scan_band::<true>(bi, band, chunks, ctx, cancel)
+fn scan_band_avx2(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool, avx512: bool) {
+    scan_band::<true>(bi, band, chunks, ctx, cancel, avx512)
 }
 
 // Each shader's span loop is a function of its own, called once a run of triangles, not inlined into `scan_band`:
@@ -823,16 +823,20 @@ struct Run<'r, 'c> {
     first: &'c Triangle,
     rest: &'r mut InBand<'c>,
     kind: ShaderKind,
+    /// The pass's instruction set is `Isa::Avx512`.
+    avx512: bool,
 }
 
-/// Walk `run` with `shader` in the instruction set `AVX2` names; the
-/// triangle after it, if any.
+/// Walk `run` with `shader` in the instruction set `AVX2` names (or
+/// AVX-512, where the run's set is `Isa::Avx512` and the shader asks for
+/// it: `SpanShader::AVX512`); the triangle after it, if any.
 #[inline(always)]
 fn walk<'c, const AVX2: bool, S: SpanShader<Triangle>>(run: Run<'_, 'c>, shader: &S, band: &mut Band, queue: &mut Deferred) -> Option<&'c Triangle> {
     #[cfg(target_arch = "x86_64")]
     if AVX2 {
-        // SAFETY: `scan_band::<true>` is only called from `scan_band_avx2`, which `on_isa!` calls only where the CPU has AVX2.
-        return unsafe { walk_avx2(run, shader, band, queue) };
+        // SAFETY: `scan_band::<true>` is only called from `scan_band_avx2`, which `on_isa!` calls only where the CPU has AVX2,
+        // and `run.avx512` is only true where the pass's instruction set is `Isa::Avx512`, detected where the CPU has its features.
+        return unsafe { if S::AVX512 && run.avx512 { walk_avx512(run, shader, band, queue) } else { walk_avx2(run, shader, band, queue) } };
     }
     walk_baseline(run, shader, band, queue)
 }
@@ -855,6 +859,13 @@ fn walk_run<'c, S: SpanShader<Triangle>>(run: Run<'_, 'c>, shader: &S, band: &mu
 
 #[inline(never)]
 fn walk_baseline<'c, S: SpanShader<Triangle>>(run: Run<'_, 'c>, shader: &S, band: &mut Band, queue: &mut Deferred) -> Option<&'c Triangle> {
+    walk_run(run, shader, band, queue)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx512f,avx512vl,avx512bw,avx512dq")]
+#[inline(never)]
+fn walk_avx512<'c, S: SpanShader<Triangle>>(run: Run<'_, 'c>, shader: &S, band: &mut Band, queue: &mut Deferred) -> Option<&'c Triangle> {
     walk_run(run, shader, band, queue)
 }
 
@@ -986,7 +997,8 @@ fn draw_chunk(asm: &Assembly, region: &mut Region, faces: &[u32], pass: &Pass) -
                 let (first, last) = region.work.tris[i as usize].setup.coverage.columns();
                 (cols.start, cols.end) = (cols.start.min(first), cols.end.max(last + 1));
             }
-            on_isa!(pass.isa, scan_band_avx2(k, band, chunk, pass.ctx, pass.cancel), scan_band::<false>(k, band, chunk, pass.ctx, pass.cancel));
+            let avx512 = pass.isa == Isa::Avx512;
+            on_isa!(pass.isa, scan_band_avx2(k, band, chunk, pass.ctx, pass.cancel, avx512), scan_band::<false>(k, band, chunk, pass.ctx, pass.cancel, false));
         }
     }
     if let (Some(first_glass), Some(layers)) = (pass.glass, region.glass.as_deref_mut()) {
@@ -1463,10 +1475,10 @@ mod tests {
 
     #[test]
     fn every_instruction_set_draws_the_same_bits() {
-        // Tolerance 0: the lanes fuse nothing, so the SSE2 and AVX2 builds of
-        // the vertex stage, setup and the span loop round identically, in
-        // every mode (tests/test_simd.py checks the same through RASTER_SIMD
-        // from Python). The second torus has more than `vertex::PARALLEL_MIN`
+        // Tolerance 0: the lanes fuse nothing, so the SSE2, AVX2 and AVX-512
+        // builds of the vertex stage, setup and the span loop round
+        // identically, in every mode (tests/test_simd.py checks the same
+        // through RASTER_SIMD from Python). Each set the CPU has is drawn with. The second torus has more than `vertex::PARALLEL_MIN`
         // vertices (its vertex stage runs in parallel runs), and is lit
         // two-sided (its back colours reach no pixel of a closed torus:
         // `vertex`'s own test compares them).
@@ -1483,11 +1495,16 @@ mod tests {
                     let s = RenderSettings { width: 90, height: 70, shading, linear: true, depth: true, two_sided, isa: Some(isa), ..Default::default() };
                     render(&scene, &cam, &s, &AtomicBool::new(false)).unwrap()
                 };
-                let (base, detected) = (frame(Isa::Baseline), frame(Isa::detect()));
-                assert_eq!(base.rgb, detected.rgb, "{shading:?}, {segments} x {rings}");
-                let bits = |v: &Option<Vec<f32>>| v.as_ref().unwrap().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-                assert_eq!(bits(&base.linear), bits(&detected.linear), "{shading:?}, {segments} x {rings}");
-                assert_eq!(bits(&base.depth), bits(&detected.depth), "{shading:?}, {segments} x {rings}");
+                let base = frame(Isa::Baseline);
+                // A CPU with Avx512's features has AVX2's too.
+                let sets = if Isa::detect() == Isa::Avx512 { vec![Isa::Avx2, Isa::Avx512] } else { vec![Isa::detect()] };
+                for isa in sets {
+                    let other = frame(isa);
+                    assert_eq!(base.rgb, other.rgb, "{shading:?}, {segments} x {rings}, {isa:?}");
+                    let bits = |v: &Option<Vec<f32>>| v.as_ref().unwrap().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&base.linear), bits(&other.linear), "{shading:?}, {segments} x {rings}, {isa:?}");
+                    assert_eq!(bits(&base.depth), bits(&other.depth), "{shading:?}, {segments} x {rings}, {isa:?}");
+                }
             }
         }
     }

@@ -394,6 +394,7 @@ fn pixel_position(px: &Pixels) -> V3<Lanes> {
 
 impl<const TINTED: bool, const TEXTURED: bool> SpanShader<Triangle> for PhongShader<'_, TINTED, TEXTURED> {
     const WEIGHTS: bool = true;
+    const AVX512: bool = true;
     const DEFERS: bool = !TINTED && !TEXTURED;
     /// Plain Phong (no tint, no texture) is lit from the walker's queue.
     #[inline(always)]

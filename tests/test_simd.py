@@ -1,5 +1,6 @@
-"""The vertex stage, triangle setup and the span loop run AVX2 code where the CPU has it and SSE2 code otherwise
-(``RASTER_SIMD=baseline`` forces the latter); nothing is fused, so both must
+"""The vertex stage, triangle setup and the span loop run AVX2 code where the CPU has it and SSE2 code otherwise,
+and Phong's span loop AVX-512 code where the CPU has that (``RASTER_SIMD=baseline`` forces SSE2,
+``RASTER_SIMD=avx2`` goes no higher than AVX2); nothing is fused, so all must
 draw the same image bit for bit. Each variant renders in a fresh process
 (the choice is read once per process)."""
 
@@ -28,15 +29,34 @@ print(h.hexdigest())
 """
 
 
-def digest(simd: str | None) -> str:
+def run(script: str, simd: str | None) -> str:
     env = {k: v for k, v in os.environ.items() if k != "RASTER_SIMD"}
     if simd:
         env["RASTER_SIMD"] = simd
-    done = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, check=True, timeout=120)
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True, timeout=120)
     return done.stdout.strip()
 
 
-def test_avx2_and_sse2_span_loops_draw_the_same_bits():
+def digest(simd: str | None) -> str:
+    return run(SCRIPT, simd)
+
+
+def instruction_set(simd: str | None) -> str:
+    return run("import raster; print(raster._raster._instruction_set())", simd)
+
+
+def test_every_instruction_set_draws_the_same_bits():
     # Tolerance 0: colour, linear colour and depth, every mode, both lobes.
-    # (On a CPU without AVX2 both runs take the SSE2 path and agree trivially.)
-    assert digest(None) == digest("baseline")
+    # (Where the CPU lacks a set, its run takes a lower one and agrees trivially.)
+    best = digest(None)
+    assert best == digest("avx2")
+    assert best == digest("baseline")
+
+
+def test_raster_simd_caps_the_instruction_set():
+    assert instruction_set("baseline") == "baseline"
+    assert instruction_set("avx2") in ("baseline", "avx2")
+    best = instruction_set(None)
+    assert best in ("baseline", "avx2", "avx512")
+    # No cap, or one at or above the CPU's best, changes nothing.
+    assert instruction_set("avx512") == best
