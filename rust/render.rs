@@ -1478,7 +1478,8 @@ mod tests {
         // Tolerance 0: the lanes fuse nothing, so the SSE2, AVX2 and AVX-512
         // builds of the vertex stage, setup and the span loop round
         // identically, in every mode (tests/test_simd.py checks the same
-        // through RASTER_SIMD from Python). Each set the CPU has is drawn with. The second torus has more than `vertex::PARALLEL_MIN`
+        // through RASTER_SIMD from Python); each set the CPU has draws. The
+        // second torus has more than `vertex::PARALLEL_MIN`
         // vertices (its vertex stage runs in parallel runs), and is lit
         // two-sided (its back colours reach no pixel of a closed torus:
         // `vertex`'s own test compares them).

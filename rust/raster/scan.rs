@@ -129,8 +129,9 @@ pub trait SpanShader<T>: Sync {
     /// shaded and quantised once, not every span step.
     const UNIFORM: bool = false;
     /// Whether its span walk is compiled for AVX-512 where the CPU has it
-    /// (isa.rs `Isa::Avx512`): Phong's, whose lighting per pixel gained by
-    /// it; not flat's or Gouraud's, which lost (docs/profile.md, thirty-second round).
+    /// (isa.rs `Isa::Avx512`): Phong's, whose queued lighting gained by it
+    /// (tinted Phong, lit in the step, timed the same); not flat's or
+    /// Gouraud's, which lost (docs/profile.md, thirty-second round).
     const AVX512: bool = false;
     fn shade(&self, tri: &T, px: &Pixels) -> (V3<Lanes>, V3<Lanes>);
     /// Whether `deferred` gives any step to queue (plain Phong): only then
