@@ -28,8 +28,9 @@ missing its section says why.
 Then the instruction sets of the vertex stage, setup and the span loop: the same 1080p cells with the
 run-time dispatch (AVX2, and AVX-512 for Phong's span loop, where the CPU has
 them), with ``RASTER_SIMD=avx2`` where the CPU has AVX-512, and with
-``RASTER_SIMD=baseline`` (SSE2, what the default build targets), each in a
-fresh process.
+``RASTER_SIMD=baseline`` (SSE2, what the default build targets), each in
+fresh processes that take turns: ``ISA_ROUNDS`` rounds of one process per
+set, the order rotating, and per cell the median of its set's rounds.
 
     python benches/bench_peers.py --out docs/peers.md [--threads 2] [--runs 7] [--native-lib PATH]
 """
@@ -62,6 +63,8 @@ CELLS = [((512, 512), "phong"), ((1920, 1080), "flat"), ((1920, 1080), "gouraud"
 # How many timed runs each renderer takes at its turn, after an untimed one:
 # a frame drawn just after the other renderer's is not warm (`timed_each`).
 BLOCK = 3
+# Rounds of the instruction-set table: one fresh process per set each (`run_isa_turns`).
+ISA_ROUNDS = 3
 
 
 def median_ms(fn: Callable[[], Any], warmup: int, runs: int) -> float:
@@ -230,10 +233,24 @@ def run_isa(threads: int, warmup: int, runs: int, simd: Optional[str], library: 
     return json.loads(done.stdout)
 
 
+def run_isa_turns(threads: int, warmup: int, runs: int, sets: Dict[str, Any]) -> Dict[str, Dict[str, float]]:
+    """`run_isa` for each of `sets` (name: (RASTER_SIMD, library)), the sets
+    taking turns for `ISA_ROUNDS` rounds, the order rotating, so that the
+    machine's drift falls on each alike (one after another, identical code
+    took 0.88x to 1.32x the time); per cell the median of the rounds."""
+    names = list(sets)
+    rounds: Dict[str, List[Dict[str, float]]] = {name: [] for name in names}
+    for r in range(ISA_ROUNDS):
+        for name in names[r % len(names):] + names[: r % len(names)]:
+            rounds[name].append(run_isa(threads, warmup, runs, *sets[name]))
+    return {name: {key: statistics.median(t[key] for t in rounds[name]) for key in rounds[name][0]} for name in names}
+
+
 def report(args: argparse.Namespace, data: Dict[str, Any], vtk: Dict[str, Any], isa: Dict[str, Dict[str, float]], started: str, load_before: str) -> str:
     import raster
 
     t = args.threads
+    instruction_set = raster._raster._instruction_set()
     lines = [
         "# raster against llvmpipe, and against this machine's floors",
         "",
@@ -243,7 +260,7 @@ def report(args: argparse.Namespace, data: Dict[str, Any], vtk: Dict[str, Any], 
         "",
         f"- CPU: {cpu_model()}; {usable_cores()} usable cores; memory {mem_total()}",
         f"- OS: {platform.platform()}; Python {platform.python_version()}",
-        f"- raster: git {git_revision()}; instruction set `{raster._raster._instruction_set()}` (run-time dispatch, isa.rs)",
+        f"- raster: git {git_revision()}; instruction set `{instruction_set}` (run-time dispatch, isa.rs)",
         f"- llvmpipe: {data['gl'] or 'not measured: ' + str(data['gl_why'])}",
         f"- Threads: raster `threads={t}`, llvmpipe `LP_NUM_THREADS={t}`; median of {args.runs} warm runs after {args.warmup} warm-up(s), raster's and llvmpipe's taking turns, {BLOCK} at a time after an untimed one",
         f"- Started {started}; load average before {load_before}, after {load_average()}",
@@ -319,9 +336,9 @@ def report(args: argparse.Namespace, data: Dict[str, Any], vtk: Dict[str, Any], 
             lines.append(f"- {row['mesh']}: " + "; ".join(f"{w}x{h} {s}: {c['mean_levels']:.2f}, {100 * c['within_one']:.2f}%" for c, ((w, h), s) in zip(row["cells"], CELLS)))
     lines += [
         "",
-        "## The instruction set of the vertex stage, setup and the span loop (1920x1080, ms; each column a fresh process)",
+        f"## The instruction set of the vertex stage, setup and the span loop (1920x1080, ms; per cell the median of {ISA_ROUNDS} fresh processes a set, the sets taking turns)",
         "",
-        f"| mesh | mode | run-time dispatch, the default (`{raster._raster._instruction_set()}`) | SSE2 (`RASTER_SIMD=baseline`) | SSE2 / default |"
+        f"| mesh | mode | run-time dispatch, the default (`{instruction_set}`) | SSE2 (`RASTER_SIMD=baseline`) | SSE2 / default |"
         + (" AVX2 (`RASTER_SIMD=avx2`) | AVX2 / default |" if "avx2" in isa else "")
         + (" `target-cpu=native` build | native / default |" if "native" in isa else ""),
         "|---|---|---:|---:|---:|" + ("---:|---:|" if "avx2" in isa else "") + ("---:|---:|" if "native" in isa else ""),
@@ -359,11 +376,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     vtk = run_vtk(args.threads, args.warmup, args.runs) if not args.no_peers else {"why": "--no-peers"}
     import raster
 
-    isa = {"auto": run_isa(args.threads, args.warmup, args.runs, None), "baseline": run_isa(args.threads, args.warmup, args.runs, "baseline")}
+    sets: Dict[str, Any] = {"auto": (None, None), "baseline": ("baseline", None)}
     if raster._raster._instruction_set() == "avx512":
-        isa["avx2"] = run_isa(args.threads, args.warmup, args.runs, "avx2")
+        sets["avx2"] = ("avx2", None)
     if args.native_lib:
-        isa["native"] = run_isa(args.threads, args.warmup, args.runs, None, args.native_lib)
+        sets["native"] = (None, args.native_lib)
+    isa = run_isa_turns(args.threads, args.warmup, args.runs, sets)
     text = report(args, data, vtk, isa, started, load_before)
     Path(args.out).write_text(text)
     print(text)

@@ -4,7 +4,8 @@
 //! (lanes.rs) fuses nothing, so every one draws the same image bit for bit.
 
 /// An instruction set the hot loops are compiled for.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Ordered: each set includes those before it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Isa {
     /// What the build targets: SSE2 for a plain x86-64 build.
     Baseline,
@@ -31,15 +32,6 @@ impl Isa {
             Ok("avx2") => Isa::best().min(Isa::Avx2),
             _ => Isa::best(),
         })
-    }
-
-    /// The lower of two instruction sets (each includes those before it).
-    fn min(self, other: Isa) -> Isa {
-        if (self as u8) <= (other as u8) {
-            self
-        } else {
-            other
-        }
     }
 
     /// The best instruction set this CPU runs.

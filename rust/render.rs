@@ -777,9 +777,9 @@ impl ShaderKind {
 /// Walk one band's opaque triangles with the shader of each triangle's mode:
 /// chosen once per run of triangles of one shader (a mesh of one material:
 /// the band's whole bin), never per pixel; each run's walk compiled for AVX2
-/// where `AVX2`, and for AVX-512 where also `avx512` and its shader asks (`walk`).
+/// where `AVX2`, and for AVX-512 where also `isa` is `Isa::Avx512` and its shader asks (`walk`).
 #[inline(always)]
-fn scan_band<const AVX2: bool>(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool, avx512: bool) {
+fn scan_band<const AVX2: bool>(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool, isa: Isa) {
     let (phong, tinted) = (PhongShader::<false, false>(ctx), PhongShader::<true, false>(ctx));
     let (textured, both) = (PhongShader::<false, true>(ctx), PhongShader::<true, true>(ctx));
     let (textured_flat, textured_gouraud) = (TexturedShader::<false>(ctx), TexturedShader::<true>(ctx));
@@ -789,7 +789,7 @@ fn scan_band<const AVX2: bool>(bi: usize, band: &mut Band, chunks: &[ChunkWork],
     let mut next = tris.next();
     while let Some(first) = next {
         let kind = ShaderKind::of(first);
-        let (run, q) = (Run { first, rest: &mut tris, kind, avx512 }, &mut queue);
+        let (run, q) = (Run { first, rest: &mut tris, kind, isa }, &mut queue);
         // Each walk returns the first triangle past its run.
         next = match kind {
             ShaderKind::Transparent => tris.find(|t| ShaderKind::of(t) != kind),
@@ -808,8 +808,8 @@ fn scan_band<const AVX2: bool>(bi: usize, band: &mut Band, chunks: &[ChunkWork],
 /// `scan_band` compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn scan_band_avx2(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool, avx512: bool) {
-    scan_band::<true>(bi, band, chunks, ctx, cancel, avx512)
+fn scan_band_avx2(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool, isa: Isa) {
+    scan_band::<true>(bi, band, chunks, ctx, cancel, isa)
 }
 
 // Each shader's span loop is a function of its own, called once a run of triangles, not inlined into `scan_band`:
@@ -823,8 +823,8 @@ struct Run<'r, 'c> {
     first: &'c Triangle,
     rest: &'r mut InBand<'c>,
     kind: ShaderKind,
-    /// The pass's instruction set is `Isa::Avx512`.
-    avx512: bool,
+    /// The pass's instruction set.
+    isa: Isa,
 }
 
 /// Walk `run` with `shader` in the instruction set `AVX2` names (or
@@ -835,8 +835,8 @@ fn walk<'c, const AVX2: bool, S: SpanShader<Triangle>>(run: Run<'_, 'c>, shader:
     #[cfg(target_arch = "x86_64")]
     if AVX2 {
         // SAFETY: `scan_band::<true>` is only called from `scan_band_avx2`, which `on_isa!` calls only where the CPU has AVX2,
-        // and `run.avx512` is only true where the pass's instruction set is `Isa::Avx512`, detected where the CPU has its features.
-        return unsafe { if S::AVX512 && run.avx512 { walk_avx512(run, shader, band, queue) } else { walk_avx2(run, shader, band, queue) } };
+        // and the pass's instruction set is only `Isa::Avx512` where the CPU has its features.
+        return unsafe { if S::AVX512 && run.isa == Isa::Avx512 { walk_avx512(run, shader, band, queue) } else { walk_avx2(run, shader, band, queue) } };
     }
     walk_baseline(run, shader, band, queue)
 }
@@ -997,8 +997,7 @@ fn draw_chunk(asm: &Assembly, region: &mut Region, faces: &[u32], pass: &Pass) -
                 let (first, last) = region.work.tris[i as usize].setup.coverage.columns();
                 (cols.start, cols.end) = (cols.start.min(first), cols.end.max(last + 1));
             }
-            let avx512 = pass.isa == Isa::Avx512;
-            on_isa!(pass.isa, scan_band_avx2(k, band, chunk, pass.ctx, pass.cancel, avx512), scan_band::<false>(k, band, chunk, pass.ctx, pass.cancel, false));
+            on_isa!(pass.isa, scan_band_avx2(k, band, chunk, pass.ctx, pass.cancel, pass.isa), scan_band::<false>(k, band, chunk, pass.ctx, pass.cancel, pass.isa));
         }
     }
     if let (Some(first_glass), Some(layers)) = (pass.glass, region.glass.as_deref_mut()) {
@@ -1497,9 +1496,8 @@ mod tests {
                     render(&scene, &cam, &s, &AtomicBool::new(false)).unwrap()
                 };
                 let base = frame(Isa::Baseline);
-                // A CPU with Avx512's features has AVX2's too.
-                let sets = if Isa::detect() == Isa::Avx512 { vec![Isa::Avx2, Isa::Avx512] } else { vec![Isa::detect()] };
-                for isa in sets {
+                // Each set the CPU has (one with Avx512's features has AVX2's too).
+                for isa in [Isa::Avx2, Isa::Avx512].into_iter().filter(|&isa| isa <= Isa::detect()) {
                     let other = frame(isa);
                     assert_eq!(base.rgb, other.rgb, "{shading:?}, {segments} x {rings}, {isa:?}");
                     let bits = |v: &Option<Vec<f32>>| v.as_ref().unwrap().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
