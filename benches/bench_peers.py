@@ -64,7 +64,7 @@ CELLS = [((512, 512), "phong"), ((1920, 1080), "flat"), ((1920, 1080), "gouraud"
 # a frame drawn just after the other renderer's is not warm (`timed_each`).
 BLOCK = 3
 # Rounds of the instruction-set table: one fresh process per set each (`run_isa_turns`).
-ISA_ROUNDS = 3
+ISA_ROUNDS = 5
 
 
 def median_ms(fn: Callable[[], Any], warmup: int, runs: int) -> float:
