@@ -28,9 +28,10 @@ missing its section says why.
 Then the instruction sets of the vertex stage, setup and the span loop: the same 1080p cells with the
 run-time dispatch (AVX2, and AVX-512 for Phong's span loop, where the CPU has
 them), with ``RASTER_SIMD=avx2`` where the CPU has AVX-512, and with
-``RASTER_SIMD=baseline`` (SSE2, what the default build targets), each in
-fresh processes that take turns: ``ISA_ROUNDS`` rounds of one process per
-set, the order rotating, and per cell the median of its set's rounds.
+``RASTER_SIMD=baseline`` (SSE2, what the default build targets): a process
+per set, the processes taking turns cell by cell (``BLOCK`` frames a turn
+after an untimed one, the order rotating) for ``ISA_ROUNDS`` rounds; per
+cell the median of each set's turns, and of the per-round ratios.
 
     python benches/bench_peers.py --out docs/peers.md [--threads 2] [--runs 7] [--native-lib PATH]
 """
@@ -63,8 +64,8 @@ CELLS = [((512, 512), "phong"), ((1920, 1080), "flat"), ((1920, 1080), "gouraud"
 # How many timed runs each renderer takes at its turn, after an untimed one:
 # a frame drawn just after the other renderer's is not warm (`timed_each`).
 BLOCK = 3
-# Rounds of the instruction-set table: one fresh process per set each (`run_isa_turns`).
-ISA_ROUNDS = 5
+# Rounds of the instruction-set table: a turn of each set's process a cell each (`run_isa`).
+ISA_ROUNDS = 9
 
 
 def median_ms(fn: Callable[[], Any], warmup: int, runs: int) -> float:
@@ -155,19 +156,25 @@ def measure(threads: int, warmup: int, runs: int, peers: bool) -> Dict[str, Any]
     return out
 
 
-def isa_child(threads: int, warmup: int, runs: int) -> Dict[str, float]:
-    """Raster's 1080p cells only (for the instruction-set table)."""
+def isa_child(threads: int, warmup: int) -> None:
+    """Serve turns of raster's 1080p cells (for the instruction-set table):
+    the cells' keys as a JSON line, then for each key read from stdin one
+    untimed frame and `BLOCK` timed, their median ms as a line."""
     import numpy as np
 
-    times = {}
+    cells: Dict[str, Callable[[], Any]] = {}
     for label, (kind, arg) in MESHES:
         mesh = build(kind, arg)
         if mesh is None:
             continue
+        camera, scene = cell_scene(mesh, 1920, 1080)
         for shading in ("flat", "gouraud", "phong"):
-            camera, scene = cell_scene(mesh, 1920, 1080)
-            times[f"{label}|{shading}"] = median_ms(lambda: np.asarray(scene.render(camera, 1920, 1080, shading=shading, threads=threads)), warmup, runs)
-    return times
+            cells[f"{label}|{shading}"] = lambda c=camera, s=scene, m=shading: np.asarray(s.render(c, 1920, 1080, shading=m, threads=threads))
+    for fn in cells.values():
+        timed(fn, warmup, 0)
+    print(json.dumps(list(cells)), flush=True)
+    for key in sys.stdin:
+        print(json.dumps(statistics.median(timed(cells[key.strip()], 1, BLOCK))), flush=True)
 
 
 def vtk_child(threads: int, warmup: int, runs: int) -> Dict[str, Any]:
@@ -210,43 +217,55 @@ def run_vtk(threads: int, warmup: int, runs: int) -> Dict[str, Any]:
     return json.loads(done.stdout)
 
 
-def run_isa(threads: int, warmup: int, runs: int, simd: Optional[str], library: Optional[Path] = None) -> Dict[str, float]:
-    """The 1080p cells in a fresh process: with `simd` as RASTER_SIMD, or
-    with the raster package's extension replaced by `library` (a build with
-    other flags, e.g. target-cpu=native)."""
-    env = dict(os.environ)
-    env.pop("RASTER_SIMD", None)
-    if simd:
-        env["RASTER_SIMD"] = simd
-    if library is not None:
-        import shutil
-        import tempfile
+def run_isa(threads: int, warmup: int, sets: Dict[str, Any]) -> Dict[str, Dict[str, List[float]]]:
+    """The 1080p cells in a fresh process per set of `sets` (name:
+    (RASTER_SIMD or None, a build of the extension to load in place of the
+    package's, e.g. target-cpu=native, or None)), the processes taking turns
+    cell by cell, the order rotating, for `ISA_ROUNDS` rounds, so that the
+    machine's drift falls on each alike (a process per set one after
+    another, identical code took 0.88x to 1.32x the time). Per set and cell,
+    each round's turn (ms)."""
+    procs = {}
+    for name, (simd, library) in sets.items():
+        env = dict(os.environ)
+        env.pop("RASTER_SIMD", None)
+        if simd:
+            env["RASTER_SIMD"] = simd
+        if library is not None:
+            import shutil
+            import tempfile
 
-        import raster
+            import raster
 
-        root = Path(tempfile.mkdtemp(prefix="raster-native-"))
-        shutil.copytree(Path(raster.__file__).parent, root / "raster", ignore=shutil.ignore_patterns("_raster*.so", "__pycache__"))
-        shutil.copy(library, root / "raster" / Path(raster._raster.__file__).name)
-        env["PYTHONPATH"] = str(root)
-    cmd = [sys.executable, __file__, "--isa-child", "--threads", str(threads), "--runs", str(runs), "--warmup", str(warmup)]
-    done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
-    return json.loads(done.stdout)
+            root = Path(tempfile.mkdtemp(prefix="raster-native-"))
+            shutil.copytree(Path(raster.__file__).parent, root / "raster", ignore=shutil.ignore_patterns("_raster*.so", "__pycache__"))
+            shutil.copy(library, root / "raster" / Path(raster._raster.__file__).name)
+            env["PYTHONPATH"] = str(root)
+        cmd = [sys.executable, __file__, "--isa-child", "--threads", str(threads), "--warmup", str(warmup)]
+        procs[name] = subprocess.Popen(cmd, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
 
+    def answer(name: str) -> Any:
+        line = procs[name].stdout.readline()  # type: ignore[union-attr]
+        if not line:
+            raise RuntimeError(f"the instruction-set process for {name!r} ended (exit {procs[name].wait()})")
+        return json.loads(line)
 
-def run_isa_turns(threads: int, warmup: int, runs: int, sets: Dict[str, Any]) -> Dict[str, Dict[str, float]]:
-    """`run_isa` for each of `sets` (name: (RASTER_SIMD, library)), the sets
-    taking turns for `ISA_ROUNDS` rounds, the order rotating, so that the
-    machine's drift falls on each alike (one after another, identical code
-    took 0.88x to 1.32x the time); per cell the median of the rounds."""
-    names = list(sets)
-    rounds: Dict[str, List[Dict[str, float]]] = {name: [] for name in names}
+    keys = {name: answer(name) for name in procs}
+    names = list(procs)
+    turns: Dict[str, Dict[str, List[float]]] = {name: {key: [] for key in keys[names[0]]} for name in names}
     for r in range(ISA_ROUNDS):
-        for name in names[r % len(names):] + names[: r % len(names)]:
-            rounds[name].append(run_isa(threads, warmup, runs, *sets[name]))
-    return {name: {key: statistics.median(t[key] for t in rounds[name]) for key in rounds[name][0]} for name in names}
+        for key in keys[names[0]]:
+            for name in names[r % len(names):] + names[: r % len(names)]:
+                procs[name].stdin.write(key + "\n")  # type: ignore[union-attr]
+                procs[name].stdin.flush()  # type: ignore[union-attr]
+                turns[name][key].append(answer(name))
+    for proc in procs.values():
+        proc.stdin.close()  # type: ignore[union-attr]
+        proc.wait()
+    return turns
 
 
-def report(args: argparse.Namespace, data: Dict[str, Any], vtk: Dict[str, Any], isa: Dict[str, Dict[str, float]], started: str, load_before: str) -> str:
+def report(args: argparse.Namespace, data: Dict[str, Any], vtk: Dict[str, Any], isa: Dict[str, Dict[str, List[float]]], started: str, load_before: str) -> str:
     import raster
 
     t = args.threads
@@ -336,18 +355,22 @@ def report(args: argparse.Namespace, data: Dict[str, Any], vtk: Dict[str, Any], 
             lines.append(f"- {row['mesh']}: " + "; ".join(f"{w}x{h} {s}: {c['mean_levels']:.2f}, {100 * c['within_one']:.2f}%" for c, ((w, h), s) in zip(row["cells"], CELLS)))
     lines += [
         "",
-        f"## The instruction set of the vertex stage, setup and the span loop (1920x1080, ms; per cell the median of {ISA_ROUNDS} fresh processes a set, the sets taking turns)",
+        f"## The instruction set of the vertex stage, setup and the span loop (1920x1080, ms: a process per set, taking turns cell by cell, {BLOCK} frames a turn; the median of {ISA_ROUNDS} turns, ratios the median of the per-round ratios)",
         "",
         f"| mesh | mode | run-time dispatch, the default (`{instruction_set}`) | SSE2 (`RASTER_SIMD=baseline`) | SSE2 / default |"
         + (" AVX2 (`RASTER_SIMD=avx2`) | AVX2 / default |" if "avx2" in isa else "")
         + (" `target-cpu=native` build | native / default |" if "native" in isa else ""),
         "|---|---|---:|---:|---:|" + ("---:|---:|" if "avx2" in isa else "") + ("---:|---:|" if "native" in isa else ""),
     ]
-    for key, auto_ms in isa["auto"].items():
+    for key, auto in isa["auto"].items():
         mesh, mode = key.split("|")
-        base = isa["baseline"][key]
-        more = "".join(f" {isa[k][key]:.1f} | {isa[k][key] / auto_ms:.2f} |" for k in ("avx2", "native") if k in isa)
-        lines.append(f"| {mesh} | {mode} | {auto_ms:.1f} | {base:.1f} | {base / auto_ms:.2f} |{more}")
+
+        def cell(name: str) -> str:
+            ratio = statistics.median(b / a for a, b in zip(auto, isa[name][key]))
+            return f" {statistics.median(isa[name][key]):.1f} | {ratio:.2f} |"
+
+        more = "".join(cell(k) for k in ("avx2", "native") if k in isa)
+        lines.append(f"| {mesh} | {mode} | {statistics.median(auto):.1f} |{cell('baseline')}{more}")
     if "native" in isa:
         lines += ["", f"The native build: `{args.native_lib_command}`, its `libraster.so` loaded in place of the package's extension."]
     return "\n".join(lines) + "\n"
@@ -366,7 +389,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument("--vtk-child", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.isa_child:
-        print(json.dumps(isa_child(args.threads, args.warmup, args.runs)))
+        isa_child(args.threads, args.warmup)
         return 0
     if args.vtk_child:
         print(json.dumps(vtk_child(args.threads, args.warmup, args.runs)))
@@ -381,7 +404,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         sets["avx2"] = ("avx2", None)
     if args.native_lib:
         sets["native"] = (None, args.native_lib)
-    isa = run_isa_turns(args.threads, args.warmup, args.runs, sets)
+    isa = run_isa(args.threads, args.warmup, sets)
     text = report(args, data, vtk, isa, started, load_before)
     Path(args.out).write_text(text)
     print(text)
