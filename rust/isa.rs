@@ -34,6 +34,14 @@ impl Isa {
         })
     }
 
+    /// `self`, or the best set the CPU runs where it lacks `self`: what
+    /// `on_isa!` runs, so that its unsafe calls are sound whatever `Isa` a
+    /// caller names (a `RenderSettings::isa`, an argument of `vertex`'s).
+    pub fn supported(self) -> Isa {
+        static BEST: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
+        self.min(*BEST.get_or_init(Isa::best))
+    }
+
     /// The best instruction set this CPU runs.
     #[cfg(target_arch = "x86_64")]
     fn best() -> Isa {
@@ -53,26 +61,27 @@ impl Isa {
 }
 
 /// `$avx2` (a call of a function compiled with `target_feature(enable =
-/// "avx2")`) where `$isa` is `Isa::Avx2` or `Isa::Avx512`, `$baseline`
-/// otherwise; given a first call `$avx512` (of one compiled with
+/// "avx2")`) where `$isa`, lowered to what the CPU runs (`Isa::supported`),
+/// is `Isa::Avx2` or `Isa::Avx512`, `$baseline` otherwise; given a first
+/// call `$avx512` (of one compiled with
 /// `enable = "avx2,avx512f,avx512vl,avx512bw,avx512dq"`), that one where
-/// `$isa` is `Isa::Avx512`. The one
+/// it is `Isa::Avx512`. The one
 /// place the unsafe call into AVX2 and AVX-512 code is made.
 macro_rules! on_isa {
     ($isa:expr, $avx2:expr, $baseline:expr) => {
-        match $isa {
-            // SAFETY: Isa::Avx2 and Isa::Avx512 are only detected where the CPU has AVX2.
+        match $isa.supported() {
+            // SAFETY: `supported` is Isa::Avx2 or Isa::Avx512 only where the CPU has AVX2.
             #[cfg(target_arch = "x86_64")]
             $crate::isa::Isa::Avx2 | $crate::isa::Isa::Avx512 => unsafe { $avx2 },
             _ => $baseline,
         }
     };
     ($isa:expr, $avx512:expr, $avx2:expr, $baseline:expr) => {
-        match $isa {
-            // SAFETY: Isa::Avx512 is only detected where the CPU has AVX2 and those four AVX-512 sets.
+        match $isa.supported() {
+            // SAFETY: `supported` is Isa::Avx512 only where the CPU has AVX2 and those four AVX-512 sets.
             #[cfg(target_arch = "x86_64")]
             $crate::isa::Isa::Avx512 => unsafe { $avx512 },
-            // SAFETY: Isa::Avx2 is only detected where the CPU has AVX2.
+            // SAFETY: `supported` is Isa::Avx2 only where the CPU has AVX2.
             #[cfg(target_arch = "x86_64")]
             $crate::isa::Isa::Avx2 => unsafe { $avx2 },
             _ => $baseline,

@@ -114,7 +114,8 @@ pub struct RenderSettings {
     pub error_bounds: bool,
     /// Which interfaces of transparent meshes bend rays (transparent.rs).
     pub refraction: Refraction,
-    /// Setup's and the span loop's instruction set; None: `Isa::detect()`.
+    /// Setup's and the span loop's instruction set; None: `Isa::detect()`. A
+    /// set the CPU lacks is lowered to the best it has (`Isa::supported`).
     pub isa: Option<Isa>,
     /// Sub-samples a pixel for anti-aliasing: 1, 4, 9 or 16 (supersample.rs).
     pub samples: u32,
@@ -835,7 +836,7 @@ fn walk<'c, const AVX2: bool, S: SpanShader<Triangle>>(run: Run<'_, 'c>, shader:
     #[cfg(target_arch = "x86_64")]
     if AVX2 {
         // SAFETY: `scan_band::<true>` is only called from `scan_band_avx2`, which `on_isa!` calls only where the CPU has AVX2,
-        // and the pass's instruction set is only `Isa::Avx512` where the CPU has its features.
+        // and the pass's instruction set is only `Isa::Avx512` where the CPU has its features (`render` lowers it).
         return unsafe { if S::AVX512 && run.isa == Isa::Avx512 { walk_avx512(run, shader, band, queue) } else { walk_avx2(run, shader, band, queue) } };
     }
     walk_baseline(run, shader, band, queue)
@@ -1105,7 +1106,8 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         let view = camera.view();
         let proj = camera.projection_matrix(width as f64 / height as f64);
         let planes = ClipPlanes::new(settings.width, settings.height);
-        let isa = settings.isa.unwrap_or_else(Isa::detect);
+        // Lowered here, not only in `on_isa!`: `walk` reads the pass's set to choose AVX-512.
+        let isa = settings.isa.map_or_else(Isa::detect, Isa::supported);
         // Every triangle's mode and bounds are wanted of auto's choice and of
         // the error bounds: there no triangle is dropped unseen.
         let coarse = settings.shading != ShadingMode::Auto && !settings.error_bounds;
@@ -1477,7 +1479,7 @@ mod tests {
         // Tolerance 0: the lanes fuse nothing, so the SSE2, AVX2 and AVX-512
         // builds of the vertex stage, setup and the span loop round
         // identically, in every mode (tests/test_simd.py checks the same
-        // through RASTER_SIMD from Python); each set the CPU has draws. The
+        // through RASTER_SIMD from Python); every set draws. The
         // second torus has more than `vertex::PARALLEL_MIN`
         // vertices (its vertex stage runs in parallel runs), and is lit
         // two-sided (its back colours reach no pixel of a closed torus:
@@ -1496,8 +1498,8 @@ mod tests {
                     render(&scene, &cam, &s, &AtomicBool::new(false)).unwrap()
                 };
                 let base = frame(Isa::Baseline);
-                // Each set the CPU has (one with Avx512's features has AVX2's too).
-                for isa in [Isa::Avx2, Isa::Avx512].into_iter().filter(|&isa| isa <= Isa::detect()) {
+                // Every set: one the CPU lacks is lowered to the best it has (`Isa::supported`), and draws the same.
+                for isa in [Isa::Avx2, Isa::Avx512] {
                     let other = frame(isa);
                     assert_eq!(base.rgb, other.rgb, "{shading:?}, {segments} x {rings}, {isa:?}");
                     let bits = |v: &Option<Vec<f32>>| v.as_ref().unwrap().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
