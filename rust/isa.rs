@@ -29,8 +29,8 @@ impl Isa {
         static ISA: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
         *ISA.get_or_init(|| match std::env::var("RASTER_SIMD").as_deref() {
             Ok("baseline") => Isa::Baseline,
-            Ok("avx2") => Isa::best().min(Isa::Avx2),
-            _ => Isa::best(),
+            Ok("avx2") => Isa::Avx2.supported(),
+            _ => Isa::Avx512.supported(),
         })
     }
 

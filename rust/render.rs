@@ -699,8 +699,8 @@ fn prefetch_line(p: *const u8) {
 /// Each triangle binned to band `bi`, in drawing order, until `cancel` is
 /// set (looked at every `CANCEL_EVERY` triangles). An iterator of its own,
 /// not a callback or a chain of adapters (whose `next` LLVM left out of
-/// line), so that the whole walk stays inside `scan_band_avx2` and is
-/// compiled for AVX2 with it.
+/// line), so that the whole walk stays inside each run's walk (`walk_run`)
+/// and is compiled for its instruction set.
 struct InBand<'c> {
     bi: usize,
     chunks: &'c [ChunkWork],
@@ -777,10 +777,9 @@ impl ShaderKind {
 
 /// Walk one band's opaque triangles with the shader of each triangle's mode:
 /// chosen once per run of triangles of one shader (a mesh of one material:
-/// the band's whole bin), never per pixel; each run's walk compiled for AVX2
-/// where `AVX2`, and for AVX-512 where also `isa` is `Isa::Avx512` and its shader asks (`walk`).
-#[inline(always)]
-fn scan_band<const AVX2: bool>(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool, isa: Isa) {
+/// the band's whole bin), never per pixel; each run's walk compiled for the
+/// instruction set `isa` (`walk`).
+fn scan_band(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool, isa: Isa) {
     let (phong, tinted) = (PhongShader::<false, false>(ctx), PhongShader::<true, false>(ctx));
     let (textured, both) = (PhongShader::<false, true>(ctx), PhongShader::<true, true>(ctx));
     let (textured_flat, textured_gouraud) = (TexturedShader::<false>(ctx), TexturedShader::<true>(ctx));
@@ -794,30 +793,22 @@ fn scan_band<const AVX2: bool>(bi: usize, band: &mut Band, chunks: &[ChunkWork],
         // Each walk returns the first triangle past its run.
         next = match kind {
             ShaderKind::Transparent => tris.find(|t| ShaderKind::of(t) != kind),
-            ShaderKind::TexturedFlat => walk::<AVX2, _>(run, &textured_flat, band, q),
-            ShaderKind::TexturedGouraud => walk::<AVX2, _>(run, &textured_gouraud, band, q),
-            ShaderKind::Flat => walk::<AVX2, _>(run, &FlatShader, band, q),
-            ShaderKind::Gouraud => walk::<AVX2, _>(run, &GouraudShader, band, q),
-            ShaderKind::Phong => walk::<AVX2, _>(run, &phong, band, q),
-            ShaderKind::Tinted => walk::<AVX2, _>(run, &tinted, band, q),
-            ShaderKind::Textured => walk::<AVX2, _>(run, &textured, band, q),
-            ShaderKind::TintedTextured => walk::<AVX2, _>(run, &both, band, q),
+            ShaderKind::TexturedFlat => walk(run, &textured_flat, band, q),
+            ShaderKind::TexturedGouraud => walk(run, &textured_gouraud, band, q),
+            ShaderKind::Flat => walk(run, &FlatShader, band, q),
+            ShaderKind::Gouraud => walk(run, &GouraudShader, band, q),
+            ShaderKind::Phong => walk(run, &phong, band, q),
+            ShaderKind::Tinted => walk(run, &tinted, band, q),
+            ShaderKind::Textured => walk(run, &textured, band, q),
+            ShaderKind::TintedTextured => walk(run, &both, band, q),
         };
     }
-}
-
-/// `scan_band` compiled for AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn scan_band_avx2(bi: usize, band: &mut Band, chunks: &[ChunkWork], ctx: &ShadeContext, cancel: &AtomicBool, isa: Isa) {
-    scan_band::<true>(bi, band, chunks, ctx, cancel, isa)
 }
 
 // Each shader's span loop is a function of its own, called once a run of triangles, not inlined into `scan_band`:
 // inlined, every shader made one function of 178 KB for each instruction
 // set, which took LLVM 20 minutes of a build to compile on one core, about
-// 2 minutes split (docs/profile.md, tenth round). LLVM still inlines the
-// two smallest walks, flat's and Gouraud's, into `scan_band_avx2`.
+// 2 minutes split (docs/profile.md, tenth round).
 
 /// A run of a band's triangles of one shader: `first`, and those of `rest` up to one of another kind.
 struct Run<'r, 'c> {
@@ -828,18 +819,17 @@ struct Run<'r, 'c> {
     isa: Isa,
 }
 
-/// Walk `run` with `shader` in the instruction set `AVX2` names (or
-/// AVX-512, where the run's set is `Isa::Avx512` and the shader asks for
-/// it: `SpanShader::AVX512`); the triangle after it, if any.
+/// Walk `run` with `shader` compiled for the run's instruction set: for
+/// AVX-512 only where the shader asks for it (`SpanShader::AVX512`), AVX2
+/// otherwise; the triangle after it, if any.
 #[inline(always)]
-fn walk<'c, const AVX2: bool, S: SpanShader<Triangle>>(run: Run<'_, 'c>, shader: &S, band: &mut Band, queue: &mut Deferred) -> Option<&'c Triangle> {
-    #[cfg(target_arch = "x86_64")]
-    if AVX2 {
-        // SAFETY: `scan_band::<true>` is only called from `scan_band_avx2`, which `on_isa!` calls only where the CPU has AVX2,
-        // and the pass's instruction set is only `Isa::Avx512` where the CPU has its features (`render` lowers it).
-        return unsafe { if S::AVX512 && run.isa == Isa::Avx512 { walk_avx512(run, shader, band, queue) } else { walk_avx2(run, shader, band, queue) } };
+fn walk<'c, S: SpanShader<Triangle>>(run: Run<'_, 'c>, shader: &S, band: &mut Band, queue: &mut Deferred) -> Option<&'c Triangle> {
+    let isa = run.isa;
+    if S::AVX512 {
+        on_isa!(isa, walk_avx512(run, shader, band, queue), walk_avx2(run, shader, band, queue), walk_baseline(run, shader, band, queue))
+    } else {
+        on_isa!(isa, walk_avx2(run, shader, band, queue), walk_baseline(run, shader, band, queue))
     }
-    walk_baseline(run, shader, band, queue)
 }
 
 /// The run's walk; its queued pixels (plain Phong's) lit at its end, before
@@ -998,7 +988,7 @@ fn draw_chunk(asm: &Assembly, region: &mut Region, faces: &[u32], pass: &Pass) -
                 let (first, last) = region.work.tris[i as usize].setup.coverage.columns();
                 (cols.start, cols.end) = (cols.start.min(first), cols.end.max(last + 1));
             }
-            on_isa!(pass.isa, scan_band_avx2(k, band, chunk, pass.ctx, pass.cancel, pass.isa), scan_band::<false>(k, band, chunk, pass.ctx, pass.cancel, pass.isa));
+            scan_band(k, band, chunk, pass.ctx, pass.cancel, pass.isa);
         }
     }
     if let (Some(first_glass), Some(layers)) = (pass.glass, region.glass.as_deref_mut()) {
@@ -1106,8 +1096,7 @@ fn render_in_pool(scene: &Scene, camera: &Camera, settings: &RenderSettings, can
         let view = camera.view();
         let proj = camera.projection_matrix(width as f64 / height as f64);
         let planes = ClipPlanes::new(settings.width, settings.height);
-        // Lowered here, not only in `on_isa!`: `walk` reads the pass's set to choose AVX-512.
-        let isa = settings.isa.map_or_else(Isa::detect, Isa::supported);
+        let isa = settings.isa.unwrap_or_else(Isa::detect);
         // Every triangle's mode and bounds are wanted of auto's choice and of
         // the error bounds: there no triangle is dropped unseen.
         let coarse = settings.shading != ShadingMode::Auto && !settings.error_bounds;
