@@ -595,17 +595,17 @@ impl<T: Real> V3<T> {
     pub fn dot(self, o: V3<T>) -> T {
         self.x * o.x + self.y * o.y + self.z * o.z
     }
-    /// One over the length, as glam's `normalize` takes it: one division
-    /// and one square root, for three products (`unit`), not three divisions.
     #[inline(always)]
-    pub fn rcp_length(self) -> T {
-        T::splat(1.0) / self.dot(self).sqrt()
+    pub fn length(self) -> T {
+        self.dot(self).sqrt()
     }
-    /// The vector scaled to unit length (no check: a zero vector gives NaN
-    /// lanes, whose results the caller must not use).
+    /// The vector scaled to unit length, as glam's `normalize` does it: one
+    /// division and one square root, for three products, not three
+    /// divisions (no check: a zero vector gives NaN lanes, whose results the
+    /// caller must not use).
     #[inline(always)]
     pub fn unit(self) -> V3<T> {
-        self.scale(self.rcp_length())
+        self.scale(T::splat(1.0) / self.length())
     }
     #[inline(always)]
     pub fn scale(self, s: T) -> V3<T> {

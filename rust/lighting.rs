@@ -25,23 +25,20 @@ pub enum Viewer {
 }
 
 impl Viewer {
-    /// The unit viewer vector at `p`. At the camera position itself the local
-    /// direction is undefined; the camera's axis is not known here, so that
-    /// point (never visible: it lies before the near plane) gets +z.
+    /// The direction towards the viewer at `p`, of any length (the lighting
+    /// divides by it, SPEC.md 'Lighting'). At the camera position itself the
+    /// local direction is zero, and the lighting gives no specular lobe
+    /// there: that point is never drawn (it lies before the near plane).
     #[inline]
     pub fn at(&self, p: Vec3) -> Vec3 {
         self.at_points(V3::from(p)).into()
     }
 
-    /// `at` for one point or a span's eight; glam's `try_normalize`, written out.
+    /// `at` for one point or a span's eight.
     #[inline(always)]
     pub fn at_points<T: Real>(&self, p: V3<T>) -> V3<T> {
         match *self {
-            Viewer::Local(c) => {
-                let to = V3::splat(c) - p;
-                let rcp = to.rcp_length();
-                V3::select(rcp.is_finite() & rcp.gt(T::splat(0.0)), to.scale(rcp), V3::splat(Vec3::Z))
-            }
+            Viewer::Local(c) => V3::splat(c) - p,
             Viewer::Infinite(v) => V3::splat(v),
         }
     }
@@ -54,8 +51,9 @@ pub struct Lights {
     pub lights: Vec<Light>,
 }
 
-/// SPEC.md's total colour at surface point `p` with unit normal `n` and unit
-/// viewer vector `v`:
+/// SPEC.md's total colour at surface point `p` with normal `n` and viewer
+/// vector `v` (`Viewer::at`), each the direction of SPEC.md's unit vector at
+/// any length but zero:
 /// `C = ke + ka La + sum_i A_i S_i (ka La_i + diffuse_i + specular_i)`, unclamped.
 pub fn shade_point(material: &Material, lights: &Lights, model: SpecularModel, p: Vec3, n: Vec3, v: Vec3) -> Vec3 {
     shade(material, lights, model, V3::from(p), V3::from(n), V3::from(v), None).into()
@@ -73,8 +71,9 @@ pub fn shade<T: Real>(material: &Material, lights: &Lights, model: SpecularModel
         None => V3::splat(material.ke + material.ka * lights.global_ambient),
         Some(t) => V3::splat(material.ke) + V3::splat(material.ka * lights.global_ambient) * t,
     };
+    let surface = Surface { n, n_length: n.length(), v, v_length: v.length() };
     for light in &lights.lights {
-        c = c + light_contribution(material, light, model, p, n, v, tint);
+        c = c + light_contribution(material, light, model, p, &surface, tint);
     }
     // Colours are only checked finite, so products may overflow: saturate at
     // the largest float, so that no later weighting (Gouraud's b_i = 0) can
@@ -82,28 +81,43 @@ pub fn shade<T: Real>(material: &Material, lights: &Lights, model: SpecularModel
     c.min(T::splat(f32::MAX))
 }
 
+/// The normal and viewer vectors at the points being lit, as directions
+/// with their lengths, found once a point, not once a light. SPEC.md's
+/// cosines are dot products of these over their lengths: no vector is
+/// scaled to unit length, which took a division and a square root each
+/// (docs/profile.md, thirty-fifth round).
+struct Surface<T> {
+    n: V3<T>,
+    n_length: T,
+    v: V3<T>,
+    v_length: T,
+}
+
 /// One light's `A_i S_i (ka La_i + diffuse_i + specular_i)`.
 #[inline(always)]
-fn light_contribution<T: Real>(m: &Material, light: &Light, model: SpecularModel, p: V3<T>, n: V3<T>, v: V3<T>, tint: Option<V3<T>>) -> V3<T> {
+fn light_contribution<T: Real>(m: &Material, light: &Light, model: SpecularModel, p: V3<T>, s: &Surface<T>, tint: Option<V3<T>>) -> V3<T> {
     let tinted = |c: Vec3| match tint {
         None => V3::splat(c),
         Some(t) => V3::splat(c) * t,
     };
     let zero = T::splat(0.0);
-    // (L, whether L exists (`0 <= 0`: in every lane), A*S); no L where the light sits on the point (SPEC.md: d = 0).
-    let (l, has_l, factor) = match &light.kind {
-        LightKind::Directional { direction } => (V3::splat(-*direction), zero.le(zero), T::splat(1.0)),
+    // (L towards the light, its length d, whether L exists (`0 <= 0`: in
+    // every lane), A*S); no L where the light sits on the point (SPEC.md: d = 0).
+    let (l, d, has_l, factor) = match &light.kind {
+        LightKind::Directional { direction } => (V3::splat(-*direction), T::splat(1.0), zero.le(zero), T::splat(1.0)),
         LightKind::Point { position, attenuation: att, range } => {
-            let (l, d) = towards(*position, p);
-            (l, d.gt(zero), attenuated(att, *range, d))
+            let l = V3::splat(*position) - p;
+            let d = l.length();
+            (l, d, d.gt(zero), attenuated(att, *range, d))
         }
         LightKind::Spot { position, direction, cos_inner, cos_outer, falloff, attenuation: att, range, .. } => {
-            let (l, d) = towards(*position, p);
+            let l = V3::splat(*position) - p;
+            let d = l.length();
             let has_l = d.gt(zero);
             let a = attenuated(att, *range, d);
             // At d = 0 the cone is undefined; the ambient term alone is kept, unshaped.
-            let s = spot_factor((-l).dot(V3::splat(*direction)), *cos_inner, *cos_outer, *falloff);
-            (l, has_l, a * T::select(has_l, s, T::splat(1.0)))
+            let s = spot_factor((-l).dot(V3::splat(*direction)) / d, *cos_inner, *cos_outer, *falloff);
+            (l, d, has_l, a * T::select(has_l, s, T::splat(1.0)))
         }
     };
     let dark = factor.eq(zero);
@@ -111,7 +125,8 @@ fn light_contribution<T: Real>(m: &Material, light: &Light, model: SpecularModel
         return V3::splat(Vec3::ZERO);
     }
     let ambient = tinted(m.ka * light.ambient);
-    let n_dot_l = n.dot(l);
+    // N.L of the unit vectors.
+    let n_dot_l = s.n.dot(l) / (s.n_length * d);
     // Diffuse and specular only where L exists and N.L > 0 (a NaN N.L fails too).
     let lit = has_l & n_dot_l.gt(zero);
     if !T::any(lit) {
@@ -121,17 +136,15 @@ fn light_contribution<T: Real>(m: &Material, light: &Light, model: SpecularModel
     let mut colour = ambient + diffuse;
     // Model no more than the material needs: no lobe where nothing reflects it.
     if m.ks != Vec3::ZERO {
-        let lobe = match model {
-            SpecularModel::Blinn => {
-                // glam's try_normalize of H, or no lobe where V + L = 0.
-                let h = v + l;
-                let rcp = h.rcp_length();
-                T::select(rcp.is_finite() & rcp.gt(zero), n.dot(h.scale(rcp)), zero)
-            }
-            SpecularModel::Phong => (n.scale(T::splat(2.0) * n_dot_l) - l).dot(v),
-        };
         // The lobe first: where it is 0, an overflowing ks Ls must give 0, not inf * 0.
-        let power = lobe.max(zero).powf(m.shininess);
+        let power = match model {
+            SpecularModel::Blinn => power_of_square(blinn_cos2(s, l, d), m.shininess),
+            SpecularModel::Phong => {
+                // R.V = 2 (N.L)(N.V) - L.V of the unit vectors, over one division.
+                let r_dot_v = (T::splat(2.0) * n_dot_l * s.n.dot(s.v) * d - l.dot(s.v) * s.n_length) / (s.n_length * d * s.v_length);
+                r_dot_v.max(zero).powf(m.shininess)
+            }
+        };
         let specular = V3::splat(light.specular).scale(power).tint(m.ks);
         colour = colour + V3::select(lit, specular, V3::splat(Vec3::ZERO));
     }
@@ -149,16 +162,47 @@ fn attenuated<T: Real>(att: &Attenuation, range: f32, d: T) -> T {
     }
 }
 
-/// The vector from `p` towards `position`, times the reciprocal of its
-/// length (one division, not three: divisions and square roots share one
-/// unit, which limited the per-pixel lighting, docs/profile.md,
-/// twenty-ninth round), and the length: a unit vector where they do not
-/// coincide (and NaN where they do, which the caller masks by `d > 0`).
+/// `max(N.H, 0)^2` of Blinn's unit halfway vector `H = normalize(L/d + V/|V|)`
+/// (SPEC.md 'Specular, two models'), from `H' = L |V| + V d`, which points the
+/// same way and needs no division: `(N.H')^2 / (|N|^2 |H'|^2)`, so that the
+/// lobe takes no square root either (`power_of_square`). 0 where `N.H <= 0`
+/// and where `H` has no direction (`V + L = 0`, or `V = 0`), as glam's
+/// `try_normalize` has no `H` there.
 #[inline(always)]
-fn towards<T: Real>(position: Vec3, p: V3<T>) -> (V3<T>, T) {
-    let to = V3::splat(position) - p;
-    let d = to.dot(to).sqrt();
-    (to.scale(T::splat(1.0) / d), d)
+fn blinn_cos2<T: Real>(s: &Surface<T>, l: V3<T>, d: T) -> T {
+    let h = l.scale(s.v_length) + s.v.scale(d);
+    // |H'|^2 is about (2 d |V|)^2: past d |V| = 9e18 it overflows, and below
+    // 1e-19 it leaves the normal floats. There H is taken as L |V|/d + V,
+    // no longer than 2 |V|, at the cost of a division, which a frame's lanes
+    // pay (a branch on all lanes together) only where a scene spans such distances.
+    let q = s.n_length * s.n_length * h.dot(h);
+    let in_range = q.lt(T::splat(f32::MAX)) & q.gt(T::splat(f32::MIN_POSITIVE));
+    if T::any(!in_range) {
+        let far = l.scale(s.v_length / d) + s.v;
+        return T::select(in_range, cos2_towards(s, h), cos2_towards(s, far));
+    }
+    cos2_towards(s, h)
+}
+
+/// `max(N.H, 0)^2` of `H = normalize(h)`, or 0 where `h` has no direction.
+#[inline(always)]
+fn cos2_towards<T: Real>(s: &Surface<T>, h: V3<T>) -> T {
+    let zero = T::splat(0.0);
+    let n_dot_h = s.n.dot(h);
+    let cos2 = n_dot_h * n_dot_h / (s.n_length * s.n_length * h.dot(h));
+    T::select(n_dot_h.gt(zero) & cos2.is_finite(), cos2, zero)
+}
+
+/// `x^p` for a lobe `x = max(cos, 0)` given as `cos2 = x^2`: `cos2^(p/2)`
+/// where `p/2` is whole (squarings for the default `p = 32`), and the square
+/// root first otherwise.
+#[inline(always)]
+fn power_of_square<T: Real>(cos2: T, p: f32) -> T {
+    if (0.5 * p).fract() == 0.0 {
+        cos2.powf(0.5 * p)
+    } else {
+        cos2.sqrt().powf(p)
+    }
 }
 
 #[cfg(test)]
@@ -312,6 +356,69 @@ mod tests {
                 }
             }
             assert!(c1.lane(0).max_element() < c0.lane(0).min_element(), "the second set is the darker: {} vs {}", c1.lane(0), c0.lane(0));
+        }
+    }
+
+    /// SPEC.md 'Lighting' as written, in f64 from unit vectors, for one
+    /// unattenuated point or directional light of white `Ld`, `Ls`.
+    fn textbook(m: &Material, light: &Light, model: SpecularModel, p: Vec3, n: Vec3, v: Vec3) -> f64 {
+        let (n, v) = (n.as_dvec3().normalize(), v.as_dvec3().normalize());
+        let l = match light.kind {
+            LightKind::Directional { direction } => -direction.as_dvec3(),
+            LightKind::Point { position, .. } => (position.as_dvec3() - p.as_dvec3()).normalize(),
+            LightKind::Spot { .. } => unreachable!(),
+        };
+        let n_dot_l = n.dot(l);
+        if n_dot_l <= 0.0 {
+            return 0.0;
+        }
+        let lobe = match model {
+            SpecularModel::Blinn => n.dot((v + l).normalize()),
+            SpecularModel::Phong => (2.0 * n_dot_l * n - l).dot(v),
+        };
+        m.kd.x as f64 * n_dot_l + m.ks.x as f64 * lobe.max(0.0).powf(m.shininess as f64)
+    }
+
+    #[test]
+    fn normals_and_viewers_of_any_length_light_as_unit_vectors_do() {
+        // The lighting divides its dot products by the vectors' lengths
+        // instead of scaling them to unit length (Surface, blinn_cos2), so
+        // the colour must not depend on those lengths: random points,
+        // normals scaled by 1e-3 to 1e3, viewers near and 1e12 away (past
+        // blinn_cos2's 9e18 for d |V|), lights near and far, against
+        // SPEC.md evaluated in f64 from unit vectors. 1e-4 relative with a
+        // floor of 1e-5 (a 400th of a level): the f32 cosines are good to a
+        // few ulps, and the power of 32 multiplies their error by 32.
+        let mut rng = crate::test_rng::XorShift(0x9e3779b97f4a7c15);
+        let mut rnd = move || rng.unit_f32() * 2.0 - 1.0;
+        let m = Material::new("m", Vec3::ZERO, Vec3::splat(0.6), Vec3::splat(0.5), Vec3::ZERO, 32.0).unwrap();
+        for light_at in [Vec3::new(1.0, 2.0, 1.5), Vec3::new(3e11, 4e11, 2e11)] {
+            let light = Light::point(light_at, Attenuation::NONE, None, white()).unwrap();
+            let lights = Lights { global_ambient: Vec3::ZERO, lights: vec![light.clone()] };
+            for eye in [Vec3::new(0.5, 1.0, 4.0), Vec3::new(-2e12, 3e12, 1e12)] {
+                let viewer = Viewer::Local(eye);
+                for model in [SpecularModel::Blinn, SpecularModel::Phong] {
+                    for k in 0..200 {
+                        let p = Vec3::new(rnd(), rnd(), rnd());
+                        let n = Vec3::new(rnd(), rnd(), rnd()).normalize() * 10f32.powf(3.0 * rnd());
+                        let one = shade_point(&m, &lights, model, p, n, viewer.at(p)).x as f64;
+                        let want = textbook(&m, &light, model, p, n, viewer.at(p));
+                        assert!((one - want).abs() <= 1e-4 * want + 1e-5, "{model:?} light {light_at} eye {eye} point {k}: {one} vs {want}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn blinn_has_no_lobe_where_the_halfway_vector_has_no_direction() {
+        // V = -L (the viewer opposite the light) and V = 0 (the point at the
+        // camera): no H, so no specular, not NaN.
+        let lights = Lights { global_ambient: Vec3::ZERO, lights: vec![Light::directional(-Vec3::Y, white()).unwrap()] };
+        let m = mat(0.5, 1.0, 32.0);
+        for v in [-Vec3::Y, Vec3::ZERO] {
+            let c = shade_point(&m, &lights, SpecularModel::Blinn, Vec3::ZERO, Vec3::new(0.0, 1.0, 0.0), v);
+            assert!(close(c, 0.5, 1e-6), "V = {v}: {c}");
         }
     }
 

@@ -366,7 +366,8 @@ impl SpanShader<Triangle> for GouraudShader {
 /// (SPEC.md: it falls back to the face normal).
 const MIN_NORMAL_LENGTH2: f32 = 1e-12;
 
-/// Phong's per-pixel normal: `pixel_direction` renormalised.
+/// Phong's per-pixel normal: `pixel_direction` renormalised, for the
+/// refraction of transparent surfaces (the lighting takes the direction).
 #[inline(always)]
 pub fn pixel_normal(t: &Triangle, b: &[Lanes; 3]) -> V3<Lanes> {
     pixel_direction(t, b).unit()
@@ -374,10 +375,10 @@ pub fn pixel_normal(t: &Triangle, b: &[Lanes; 3]) -> V3<Lanes> {
 
 /// The direction of Phong's per-pixel normal: the vertex normals
 /// interpolated with weights `b`, the face normal where that vanishes; not
-/// yet of unit length. The queue renormalises it only when it lights a
-/// pixel (`PhongShader::light_queued`), so that a span step's division and
-/// square root serve the eight lanes of a lighting call, not the two or
-/// three lit lanes of a small triangle's step (docs/profile.md, thirtieth round).
+/// of unit length: the lighting divides its cosines by its length
+/// (lighting.rs `Surface`), in the queue (`PhongShader::light_queued`) once
+/// for the eight lanes of a lighting call, not the two or three lit lanes
+/// of a small triangle's step (docs/profile.md, thirtieth round).
 #[inline(always)]
 fn pixel_direction(t: &Triangle, b: &[Lanes; 3]) -> V3<Lanes> {
     let n = mix(&t.b, b);
@@ -407,7 +408,7 @@ impl<const TINTED: bool, const TEXTURED: bool> SpanShader<Triangle> for PhongSha
     }
     #[inline(always)]
     fn light_queued<R: Real>(&self, material: u32, p: V3<R>, n: V3<R>) -> (V3<R>, V3<R>) {
-        let c = self.0.light_points(material, p, n.unit(), None);
+        let c = self.0.light_points(material, p, n, None);
         (c, c.clamp01())
     }
     #[inline(always)]
@@ -421,7 +422,7 @@ impl<const TINTED: bool, const TEXTURED: bool> SpanShader<Triangle> for PhongSha
                 None => s,
             });
         }
-        let c = self.0.light_points(t.material, p, pixel_normal(t, &px.b), tint);
+        let c = self.0.light_points(t.material, p, pixel_direction(t, &px.b), tint);
         (c, c.clamp01())
     }
 }
