@@ -174,7 +174,8 @@ fn blinn_cos2<T: Real>(s: &Surface<T>, l: V3<T>, d: T) -> T {
     // |H'|^2 is about (2 d |V|)^2: past d |V| = 9e18 it overflows, and below
     // 1e-19 it leaves the normal floats. There H is taken as L |V|/d + V,
     // no longer than 2 |V|, at the cost of a division, which a frame's lanes
-    // pay (a branch on all lanes together) only where a scene spans such distances.
+    // pay (a branch on all lanes together) only where a scene spans such
+    // distances or `q` is 0 (`H' = 0`, or lanes of a queue never written).
     let q = s.n_length * s.n_length * h.dot(h);
     let in_range = q.lt(T::splat(f32::MAX)) & q.gt(T::splat(f32::MIN_POSITIVE));
     if T::any(!in_range) {
