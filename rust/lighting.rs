@@ -106,13 +106,11 @@ fn light_contribution<T: Real>(m: &Material, light: &Light, model: SpecularModel
     let (l, d, has_l, factor) = match &light.kind {
         LightKind::Directional { direction } => (V3::splat(-*direction), T::splat(1.0), zero.le(zero), T::splat(1.0)),
         LightKind::Point { position, attenuation: att, range } => {
-            let l = V3::splat(*position) - p;
-            let d = l.length();
+            let (l, d) = towards(*position, p);
             (l, d, d.gt(zero), attenuated(att, *range, d))
         }
         LightKind::Spot { position, direction, cos_inner, cos_outer, falloff, attenuation: att, range, .. } => {
-            let l = V3::splat(*position) - p;
-            let d = l.length();
+            let (l, d) = towards(*position, p);
             let has_l = d.gt(zero);
             let a = attenuated(att, *range, d);
             // At d = 0 the cone is undefined; the ambient term alone is kept, unshaped.
@@ -160,6 +158,14 @@ fn attenuated<T: Real>(att: &Attenuation, range: f32, d: T) -> T {
     } else {
         attenuation(att, range, d.max(T::splat(1e-6)))
     }
+}
+
+/// The vector from `p` towards `position`, not scaled to unit length
+/// (`Surface`), and its length.
+#[inline(always)]
+fn towards<T: Real>(position: Vec3, p: V3<T>) -> (V3<T>, T) {
+    let l = V3::splat(position) - p;
+    (l, l.length())
 }
 
 /// `max(N.H, 0)^2` of Blinn's unit halfway vector `H = normalize(L/d + V/|V|)`
