@@ -169,6 +169,9 @@ pub fn check_size(width: u32, height: u32) -> Result<()> {
     Ok(())
 }
 
+/// A render worker's stack in an unoptimised build (`thread_pool`).
+const DEBUG_STACK: usize = 16 << 20;
+
 /// A rayon pool of `threads` workers (default: all cores), kept for reuse.
 pub(crate) fn thread_pool(threads: Option<usize>) -> Result<Arc<rayon::ThreadPool>> {
     static POOLS: Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(Vec::new());
@@ -182,14 +185,22 @@ pub(crate) fn thread_pool(threads: Option<usize>) -> Result<Arc<rayon::ThreadPoo
     }
     // A worker a CPU, where the pool has every CPU the process may run on (affinity.rs).
     let cpus = affinity::binding(n, &affinity::allowed_cpus(), std::env::var("RASTER_BIND_THREADS").ok().as_deref());
-    let pool = rayon::ThreadPoolBuilder::new()
+    let mut builder = rayon::ThreadPoolBuilder::new()
         .num_threads(n)
         .thread_name(|i| format!("raster-{i}"))
         .start_handler(move |i| {
             if let Some(cpus) = &cpus {
                 affinity::bind_current_thread(cpus[i]);
             }
-        })
+        });
+    // Unoptimised (`cargo test`: opt-level 0, Cargo.toml), every inlined
+    // temporary keeps a stack slot of its own, and the Rust tests' render
+    // workers overflowed std's 2 MiB stacks (and 6 MiB ones); optimised
+    // builds render within std's default.
+    if cfg!(debug_assertions) {
+        builder = builder.stack_size(DEBUG_STACK);
+    }
+    let pool = builder
         .build()
         .map_err(|e| Error::Invalid(format!("could not start {n} threads: {e}")))?;
     let pool = Arc::new(pool);
